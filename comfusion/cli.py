@@ -1,0 +1,96 @@
+"""Command-line interface (click): parse, call the library, print. No science here.
+
+Heavy modules (numpy, scipy, ezc3d, pandas, h5py) are imported inside the commands so that
+``comfusion --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+import traceback
+import warnings
+
+import click
+
+from .errors import ComfusionError, DataWarning
+
+
+def _one_line_warnings(message, category, filename, lineno, file=None, line=None) -> None:
+    """Data warnings as one line on stderr, without Python's source-location noise."""
+    prefix = "warning" if issubclass(category, DataWarning) else category.__name__
+    click.echo(f"comfusion: {prefix}: {' '.join(str(message).split())}", err=True)
+
+
+def _handles_errors(command):
+    """Turn a ComfusionError (or any crash) into one line on stderr and exit status 1.
+
+    With ``--debug`` the traceback is printed too.
+    """
+
+    @functools.wraps(command)
+    def wrapper(*args, debug: bool = False, **kwargs):
+        warnings.showwarning = _one_line_warnings
+        try:
+            return command(*args, **kwargs)
+        except ComfusionError as error:
+            if debug:
+                traceback.print_exc()
+            click.echo(f"comfusion: error: {error}", err=True)
+            sys.exit(1)
+        except (KeyboardInterrupt, click.exceptions.Exit, click.ClickException):
+            raise
+        except Exception as error:  # a bug or a library crash: still one line
+            if debug:
+                traceback.print_exc()
+            click.echo(
+                f"comfusion: error: unexpected {type(error).__name__}: {error}"
+                + ("" if debug else " (run with --debug for the traceback)"),
+                err=True,
+            )
+            sys.exit(1)
+
+    return click.option("--debug", is_flag=True, help="Print tracebacks of errors.")(wrapper)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="comfusion")
+def main() -> None:
+    """comfusion: whole-body centre of mass from C3D trials (kinematics fused with force plates)."""
+
+
+@main.command()
+@click.argument("trial", type=click.Path(dir_okay=False, path_type=str))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of text.")
+@_handles_errors
+def inspect(trial: str, as_json: bool) -> None:
+    """Show what a C3D trial holds: rates, markers and gaps, plates, vertical axis, subject.
+
+    Exits with status 1 (after the description) when the file's force plates cannot be used.
+    """
+    from .inspection import describe_trial, format_description
+
+    description = describe_trial(trial)
+    if as_json:
+        click.echo(json.dumps(description, indent=2, allow_nan=False))
+    else:
+        click.echo(format_description(description))
+    if description["plate_error"]:
+        raise ComfusionError(description["plate_error"], trial)
+
+
+@main.command()
+@click.argument("name", type=click.Choice(["dumas", "deleva"]), default="dumas")
+@click.option("--sex", type=click.Choice(["male", "female"]), default="male", show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print the table as JSON.")
+@_handles_errors
+def tables(name: str, sex: str, as_json: bool) -> None:
+    """Print an anthropometric table (Dumas 2007 or de Leva 1996) with its citation."""
+    from .tables import format_table, load_table, table_as_dict
+
+    table = load_table(name, sex)
+    if as_json:
+        click.echo(json.dumps(table_as_dict(table), indent=2, allow_nan=False))
+    else:
+        click.echo(format_table(table), nl=False)

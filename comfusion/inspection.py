@@ -1,0 +1,160 @@
+"""``comfusion inspect``: a description of a trial as a JSON-ready dict, and its text rendering.
+
+The dict is a stable contract for scripts (keys documented in the README); the text is for people.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .forceplates import detect_unloaded, plate_wrench, total_wrench, vertical_axis
+from .trial import read_trial
+
+__all__ = ["describe_trial", "format_description"]
+
+
+def _finite_or_none(value: float | None, digits: int = 6) -> float | None:
+    if value is None or not math.isfinite(value):
+        return None
+    return round(float(value), digits)
+
+
+def describe_trial(path: str) -> dict:
+    """Everything ``inspect`` reports about a trial, JSON-ready (SI units, lab frame)."""
+    trial = read_trial(path)
+    gaps = trial.gap_fraction()
+    plates = []
+    wrenches = []
+    for plate in trial.plates:
+        wrench = plate_wrench(plate)
+        wrenches.append(wrench)
+        magnitude = np.linalg.norm(wrench.force, axis=1)
+        unloaded = detect_unloaded(plate, trial.analog_rate_hz)
+        offset = None
+        if unloaded:
+            a, b = max(unloaded, key=lambda run: run[1] - run[0])
+            offset = float(np.nanmean(magnitude[a:b]))
+        plates.append(
+            {
+                "index": plate.index,
+                "type": plate.type,
+                "corners_m": np.round(plate.corners, 6).tolist(),
+                "peak_force_n": _finite_or_none(
+                    np.nanmax(magnitude) if len(magnitude) else None, 3
+                ),
+                "unloaded_reading_n": _finite_or_none(offset, 3),
+            }
+        )
+    force = None
+    if wrenches:
+        force = sum(w.force for w in wrenches)
+    axis = vertical_axis(force)
+    mass_from_plates = None
+    if wrenches:
+        total = total_wrench(wrenches, trial.analog_rate_hz, axis.unit)
+        vertical = total.force @ axis.unit
+        loaded = vertical > 100.0
+        if loaded.mean() > 0.95:  # loaded nearly all the time: a standing or treadmill trial
+            mass_from_plates = float(np.nanmean(vertical) / 9.80665)
+    try:
+        from .markersets import markerset_coverage
+
+        coverage = [
+            {"name": c.name, "complete": c.complete, "missing": list(c.missing)}
+            for c in markerset_coverage(trial.labels)
+        ]
+    except ImportError:  # the marker-set module is optional at this layer
+        coverage = []
+    return {
+        "file": str(trial.path),
+        "manufacturer": trial.manufacturer,
+        "software": trial.software,
+        "subject": trial.subject.name,
+        "point_rate_hz": trial.point_rate_hz,
+        "analog_rate_hz": trial.analog_rate_hz,
+        "frames": trial.n_frames,
+        "first_frame": trial.first_frame,
+        "duration_s": round(trial.duration_s, 6),
+        "markers": [
+            {"label": label, "gap_fraction": round(float(gap), 4)}
+            for label, gap in zip(trial.labels, gaps, strict=True)
+        ],
+        "analog_channels": len(trial.analog_labels),
+        "plates": plates,
+        "plate_error": trial.plate_error,
+        "vertical_axis": axis.label,
+        "vertical_axis_detected": axis.detected,
+        "body_mass_kg": _finite_or_none(trial.subject.body_mass_kg, 3),
+        "body_mass_source": trial.subject.body_mass_source,
+        "mean_vertical_force_mass_kg": _finite_or_none(mass_from_plates, 3),
+        "height_m": _finite_or_none(trial.subject.height_m, 4),
+        "measurements": {k: round(v, 6) for k, v in sorted(trial.subject.measurements.items())},
+        "markersets": coverage,
+        "notes": list(trial.notes),
+    }
+
+
+def format_description(d: dict) -> str:
+    """Human-readable text of :func:`describe_trial`'s dict."""
+    lines = [
+        f"file        {d['file']}",
+        f"system      {d['manufacturer'] or '?'} / {d['software'] or '?'}",
+        f"subject     {d['subject']}",
+        f"rates       points {d['point_rate_hz']:g} Hz, analog {d['analog_rate_hz']:g} Hz",
+        f"frames      {d['frames']} (from C3D frame {d['first_frame']}), {d['duration_s']:.3f} s",
+    ]
+    mass = d["body_mass_kg"]
+    lines.append(
+        "body mass   "
+        + (f"{mass:g} kg ({d['body_mass_source']})" if mass is not None else "not in the file")
+        + (
+            f"; mean vertical force / g = {d['mean_vertical_force_mass_kg']:.1f} kg"
+            if d["mean_vertical_force_mass_kg"] is not None
+            else ""
+        )
+    )
+    height = d["height_m"]
+    lines.append("height      " + (f"{height:g} m" if height is not None else "not in the file"))
+    axis_note = "" if d["vertical_axis_detected"] else " (assumed: no plate load to detect it from)"
+    if d["vertical_axis_detected"] and d["vertical_axis"] != "+z":
+        axis_note = " (NOT +z: the lab's vertical was detected from gravity)"
+    lines.append(f"vertical    {d['vertical_axis']}{axis_note}")
+    if d["plates"]:
+        lines.append(f"plates      {len(d['plates'])}")
+        for p in d["plates"]:
+            corners = " ".join(
+                "(" + ", ".join(f"{c:.3f}" for c in corner) + ")" for corner in p["corners_m"]
+            )
+            offset = (
+                f", unloaded reading {p['unloaded_reading_n']:.1f} N"
+                if p["unloaded_reading_n"] is not None
+                else ", never unloaded"
+            )
+            lines.append(
+                f"  plate {p['index']}: type {p['type']}, peak |F| {p['peak_force_n'] or 0:.1f} N"
+                f"{offset}"
+            )
+            lines.append(f"    corners (m) {corners}")
+    elif d["plate_error"]:
+        lines.append(f"plates      unusable: {d['plate_error']}")
+    else:
+        lines.append("plates      none (kinematics only)")
+    lines.append(f"markers     {len(d['markers'])} positional points (gap fraction)")
+    row = []
+    for m in d["markers"]:
+        row.append(f"{m['label']} {m['gap_fraction']:.0%}")
+        if len(row) == 6:
+            lines.append("  " + ", ".join(row))
+            row = []
+    if row:
+        lines.append("  " + ", ".join(row))
+    if d["markersets"]:
+        lines.append("marker sets")
+        for c in d["markersets"]:
+            status = "served" if c["complete"] else "missing " + " ".join(c["missing"])
+            lines.append(f"  {c['name']}: {status}")
+    for note in d["notes"]:
+        lines.append(f"note        {note}")
+    return "\n".join(lines)
