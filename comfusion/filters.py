@@ -1,0 +1,736 @@
+"""The complementary filter of Carpentier et al. (2015): design, discretisation, application.
+
+Three estimates of the centre of mass (CoM) are fused, each where it is trusted:
+
+- ``kin`` (m), the geometric CoM, in the middle band (weight H1, a band-pass around [f2, f1]);
+- ``acc`` (m/s²), the CoM acceleration f/m - g, at high frequency (weight H2, double-integrating);
+- ``cp`` (m), the projection of ``kin`` on the central axis of the contact wrench, at low frequency
+  (weight H3).
+
+Continuous design (paper eq. 22-25), with t1 = 1/(2 pi f1), t2 = 1/(2 pi f2)::
+
+    s²H2 = (s t1)² / (1 + s t1)²,   H3 = 1 / (1 + s t2)²,   H1 = 1 - s²H2 - H3
+
+so that H1 + s²H2 + H3 = 1 and the true CoM passes with unit gain and zero phase.
+
+Discretisation: one discrete differentiator, the Tustin (bilinear) map ``D(z) = 2 fs (z-1)/(z+1)``,
+is substituted for s in every filter, and H1(z) is the bilinear image of the exact rational H1(s).
+Because the bilinear map is an algebra homomorphism on rational functions, the discrete set is
+exactly complementary: ``H1(z) + D(z)² H2(z) + H3(z) = 1`` on the whole unit circle (to rounding).
+On the unit circle ``D = j Ω`` with the warped angular frequency ``Ω = 2 fs tan(pi f / fs)``: the
+discrete responses are the continuous ones evaluated at Ω instead of ω = 2 pi f.
+
+Ends. Every filter starts in the steady state of a polynomial history fitted to the data
+(:class:`InitialCondition`, :func:`estimate_initial_condition`), not from zeros: the CoM of a
+walking subject has a position, a 1.3 m/s velocity and an acceleration at the first sample.
+Zero-phase fusion treats the last sample the same way, in reversed time.
+
+Everything here is SI, time on axis 0, channels (typically the three lab axes) on axis 1.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Literal
+
+import numpy as np
+from scipy import signal
+
+from .errors import ComfusionError, DataWarning
+
+__all__ = [
+    "ComplementaryDesign",
+    "ComplementaryFilter",
+    "DesignResponse",
+    "FusionResult",
+    "InitialCondition",
+    "ZeroPhaseWeights",
+    "estimate_initial_condition",
+    "fuse_causal",
+    "fuse_zero_phase",
+]
+
+Output = Literal["zpk", "ba", "sos"]
+
+
+# ----------------------------------------------------------------------------------------------
+# design
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DesignResponse:
+    """Complex frequency responses of the discrete filters, one value per frequency.
+
+    ``h1`` (kin -> com, dimensionless), ``h2`` (acc -> com, in s² = m per m/s²), ``h3`` (cp -> com,
+    dimensionless) and ``d`` (the discrete differentiator D, in 1/s). The complementarity identity
+    reads ``h1 + d**2 * h2 + h3 == 1``.
+    """
+
+    freqs_hz: np.ndarray
+    h1: np.ndarray
+    h2: np.ndarray
+    h3: np.ndarray
+    d: np.ndarray
+
+
+@dataclass(frozen=True)
+class ZeroPhaseWeights:
+    """Real (zero-phase) weights of the zero-phase fusion, one value per frequency.
+
+    ``kin`` and ``cp`` are dimensionless; ``acc`` is in s² (m of CoM per m/s² of acceleration) and
+    is negative, since a sinusoid's acceleration is -Ω² times its position. ``acc_position`` is
+    the weight the acceleration path gives to the position, ``D² * acc = Ω⁴ |H2|²`` (>= 0), so
+    that ``kin + acc_position + cp == 1``.
+    """
+
+    freqs_hz: np.ndarray
+    kin: np.ndarray
+    acc: np.ndarray
+    cp: np.ndarray
+    acc_position: np.ndarray
+
+
+@dataclass(frozen=True)
+class ComplementaryDesign:
+    """The three-signal complementary filter, designed in s and discretised with Tustin.
+
+    Parameters are the crossover frequencies ``f1_hz`` (acc/kin, default use 4 Hz) and ``f2_hz``
+    (kin/cp, default use 0.4 Hz) and the sampling rate ``fs_hz`` of the signals (the point rate).
+    Requires 0 < f2 < f1 < fs/2.
+
+    Discretisation bound. For a smooth CoM ``c`` fused with its ANALYTIC second derivative
+    (``kin = cp = c``, ``acc = c''``) the causal output error is ``H2(z) (c'' - D(z)² c)``; for a
+    sinusoid of frequency f (Hz) in steady state its amplitude relative to the sinusoid's is
+    exactly::
+
+        eps_causal(f) = t1² (Ω² - ω²) / (1 + t1² Ω²),   ω = 2 pi f,  Ω = 2 fs tan(pi f / fs)
+
+    ~ (2/3) (pi f/fs)² (f/f1)² / (1 + (f/f1)²) when f << fs; zero-phase fusion has
+    ``eps_zero_phase(f) = eps_causal(f) t1² Ω² / (1 + t1² Ω²)`` (smaller). For a sum of sinusoids
+    the error is bounded by the amplitude-weighted sum of these; constants, ramps and parabolas
+    pass exactly (the Tustin second derivative is exact on quadratics). See
+    :meth:`discretisation_error`.
+    """
+
+    f1_hz: float
+    f2_hz: float
+    fs_hz: float
+
+    def __post_init__(self) -> None:
+        values = {"f1": self.f1_hz, "f2": self.f2_hz, "fs": self.fs_hz}
+        for name, value in values.items():
+            if not isinstance(value, int | float | np.floating | np.integer) or not math.isfinite(
+                float(value)
+            ):
+                raise ComfusionError(f"{name} must be a finite number, got {value!r}")
+            if value <= 0:
+                raise ComfusionError(f"{name} must be > 0 Hz, got {value}")
+        nyquist = self.fs_hz / 2.0
+        if self.f1_hz >= nyquist:
+            raise ComfusionError(
+                f"f1 = {self.f1_hz} Hz must be below the Nyquist frequency {nyquist} Hz"
+            )
+        if self.f2_hz >= self.f1_hz:
+            raise ComfusionError(f"f2 = {self.f2_hz} Hz must be below f1 = {self.f1_hz} Hz")
+
+    @property
+    def tau1_s(self) -> float:
+        """Inverse pulsation t1 = 1/(2 pi f1) of the acc/kin crossover (s)."""
+        return 1.0 / (2.0 * math.pi * self.f1_hz)
+
+    @property
+    def tau2_s(self) -> float:
+        """Inverse pulsation t2 = 1/(2 pi f2) of the kin/cp crossover (s)."""
+        return 1.0 / (2.0 * math.pi * self.f2_hz)
+
+    # -- continuous prototypes (zeros, poles, gain in s) ---------------------------------------
+
+    @cached_property
+    def _analog(self) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
+        t1, t2 = self.tau1_s, self.tau2_s
+        w1, w2 = 1.0 / t1, 1.0 / t2
+        # H1(s) = s (2 t1 t2² s² + (t2² + 4 t1 t2 - t1²) s + 2 t2) / (t1² t2² (s+w1)² (s+w2)²)
+        quad = np.array([2.0 * t1 * t2**2, t2**2 + 4.0 * t1 * t2 - t1**2, 2.0 * t2])
+        h1_zeros = np.concatenate([[0.0], np.roots(quad)])
+        p1, p2 = np.full(2, -w1), np.full(2, -w2)
+        return {
+            "h1": (h1_zeros, np.concatenate([p1, p2]), 2.0 / t1),
+            "h2": (np.empty(0), p1, 1.0),  # t1²/(1+s t1)² = 1/(s+w1)²
+            "h3": (np.empty(0), p2, w2**2),
+            "d2h2": (np.zeros(2), p1, 1.0),  # (s t1)²/(1+s t1)²
+            "dh2": (np.zeros(1), p1, 1.0),  # s H2, the zero-phase acceleration factor
+        }
+
+    @cached_property
+    def _digital(self) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
+        out = {}
+        for name, (z, p, k) in self._analog.items():
+            zd, pd, kd = signal.bilinear_zpk(z, p, k, self.fs_hz)
+            out[name] = (zd, pd, float(np.real(kd)))
+        return out
+
+    @cached_property
+    def _ba(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        out = {}
+        for name, (z, p, k) in self._digital.items():
+            b, a = signal.zpk2tf(z, p, k)
+            out[name] = (np.real(b), np.real(a))
+        return out
+
+    def _filter(self, name: str, output: Output):
+        if output == "zpk":
+            z, p, k = self._digital[name]
+            return z.copy(), p.copy(), k
+        if output == "ba":
+            b, a = self._ba[name]
+            return b.copy(), a.copy()
+        if output == "sos":
+            return signal.zpk2sos(*self._digital[name])
+        raise ComfusionError(f"unknown filter output {output!r}: use 'zpk', 'ba' or 'sos'")
+
+    def h1(self, output: Output = "ba"):
+        """Discrete H1(z), the kin band-pass, as ``(b, a)``, ``sos`` or ``(z, p, k)``."""
+        return self._filter("h1", output)
+
+    def h2(self, output: Output = "ba"):
+        """Discrete H2(z) (s² = m per m/s²), the double-integrating acc low-pass."""
+        return self._filter("h2", output)
+
+    def h3(self, output: Output = "ba"):
+        """Discrete H3(z), the cp low-pass."""
+        return self._filter("h3", output)
+
+    def d2h2(self, output: Output = "ba"):
+        """Discrete D(z)² H2(z), the high-pass weight acc gives to the position (dimensionless)."""
+        return self._filter("d2h2", output)
+
+    def dh2(self, output: Output = "ba"):
+        """Discrete F(z) = D(z) H2(z) (s): applied forward-backward, ``-|F|²`` is the zero-phase
+        acc weight, since F(z) F(1/z) = -D(z)² H2(z) H2(1/z) on the unit circle."""
+        return self._filter("dh2", output)
+
+    def differentiator(self) -> tuple[np.ndarray, np.ndarray]:
+        """The implied discrete differentiator D(z) = 2 fs (1 - z⁻¹)/(1 + z⁻¹) (1/s) as (b, a).
+
+        It has a pole at z = -1 (Nyquist): it is never applied on its own, only inside H2 and
+        D²H2, whose zeros at z = -1 cancel it.
+        """
+        return np.array([2.0 * self.fs_hz, -2.0 * self.fs_hz]), np.array([1.0, 1.0])
+
+    # -- responses ------------------------------------------------------------------------------
+
+    def _response(self, name: str, freqs_hz: np.ndarray) -> np.ndarray:
+        z, p, k = self._digital[name]
+        return signal.freqz_zpk(z, p, k, worN=freqs_hz, fs=self.fs_hz)[1]
+
+    def frequency_response(self, freqs_hz: np.ndarray) -> DesignResponse:
+        """Responses of the discrete H1, H2, H3 and D at ``freqs_hz`` (Hz, 1-D, in [0, fs/2)).
+
+        Each filter is evaluated from its own zeros, poles and gain (not from the identity), so
+        that ``h1 + d**2 * h2 + h3 - 1`` measures how complementary the discrete set is.
+        """
+        freqs = _frequencies(freqs_hz, self.fs_hz)
+        b, a = self.differentiator()
+        d = signal.freqz(b, a, worN=freqs, fs=self.fs_hz)[1]
+        return DesignResponse(
+            freqs_hz=freqs,
+            h1=self._response("h1", freqs),
+            h2=self._response("h2", freqs),
+            h3=self._response("h3", freqs),
+            d=d,
+        )
+
+    def zero_phase_weights(self, freqs_hz: np.ndarray) -> ZeroPhaseWeights:
+        """Real weights applied by :func:`fuse_zero_phase` at ``freqs_hz`` (Hz, in [0, fs/2)).
+
+        ``cp = |H3|²`` and ``acc = -|D H2|²`` are what the forward-backward filters apply;
+        ``kin = 1 - |D² H2|² - |H3|²`` is what ``kin`` minus its two forward-backward filtered
+        copies applies. Each is computed from the discrete filters' own responses.
+        """
+        freqs = _frequencies(freqs_hz, self.fs_hz)
+        h3 = np.abs(self._response("h3", freqs)) ** 2
+        g = np.abs(self._response("d2h2", freqs)) ** 2
+        f = np.abs(self._response("dh2", freqs)) ** 2
+        return ZeroPhaseWeights(freqs_hz=freqs, kin=1.0 - g - h3, acc=-f, cp=h3, acc_position=g)
+
+    def discretisation_error(
+        self, freqs_hz: np.ndarray, mode: Literal["causal", "zero-phase"] = "causal"
+    ) -> np.ndarray:
+        """Relative steady-state error of fusing a sinusoid with its analytic second derivative.
+
+        ``freqs_hz`` (Hz, in [0, fs/2)); returns the error amplitude divided by the sinusoid's
+        amplitude, ``|H2(z)| |Ω² - ω²|`` (causal) or ``|D H2|² |Ω² - ω²|`` (zero-phase); see the
+        class docstring for the closed forms.
+        """
+        freqs = _frequencies(freqs_hz, self.fs_hz)
+        t1 = self.tau1_s
+        omega = 2.0 * math.pi * freqs
+        warped = 2.0 * self.fs_hz * np.tan(math.pi * freqs / self.fs_hz)
+        causal = t1**2 * (warped**2 - omega**2) / (1.0 + (t1 * warped) ** 2)
+        if mode == "causal":
+            return causal
+        if mode == "zero-phase":
+            return causal * (t1 * warped) ** 2 / (1.0 + (t1 * warped) ** 2)
+        raise ComfusionError(f"unknown mode {mode!r}: use 'causal' or 'zero-phase'")
+
+
+def _frequencies(freqs_hz: np.ndarray, fs_hz: float) -> np.ndarray:
+    freqs = np.atleast_1d(np.asarray(freqs_hz, dtype=float))
+    if freqs.ndim != 1 or not np.all(np.isfinite(freqs)):
+        raise ComfusionError("frequencies must be a finite 1-D array in Hz")
+    if np.any(freqs < 0) or np.any(freqs >= fs_hz / 2.0):
+        raise ComfusionError(f"frequencies must lie in [0, {fs_hz / 2.0}) Hz (below Nyquist)")
+    return freqs
+
+
+# ----------------------------------------------------------------------------------------------
+# results, initial conditions, input checks
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FusionResult:
+    """Fused CoM and the three filtered contributions, all in m and of the inputs' shape.
+
+    ``com`` is computed as ``kin_part + acc_part + cp_part`` (in that order), so the parts sum to
+    it exactly.
+    """
+
+    com: np.ndarray
+    kin_part: np.ndarray
+    acc_part: np.ndarray
+    cp_part: np.ndarray
+
+
+@dataclass(frozen=True)
+class InitialCondition:
+    """The polynomial history that defines the filter states before the first sample.
+
+    Every filter starts in its steady state for an input that has followed, for ever before
+    the first sample (t <= 0, s):
+
+    - the fast filters (time constant t1: H2 on acc, D²H2 on kin): ``kin = position +
+      velocity t + acceleration t²/2`` and ``acc = acceleration``, the CoM's local state;
+    - the slow filters (time constant t2: H3 on kin and on cp): ``kin = trend_position +
+      trend_velocity t`` and ``cp = kin + cp_offset``. An acceleration extrapolated over their
+      seconds-long memory would be unphysical; the trend defaults to the local position and
+      velocity.
+
+    The fused CoM depends only on each pair being consistent, which this guarantees; the trend
+    matters for the individual contributions (``kin_part``, ``cp_part``). Fields in m, m/s,
+    m/s², m, m, m/s; each a scalar or one value per channel (shape ``(k,)``).
+    """
+
+    position: np.ndarray | float
+    velocity: np.ndarray | float
+    acceleration: np.ndarray | float
+    cp_offset: np.ndarray | float = 0.0
+    trend_position: np.ndarray | float | None = None
+    trend_velocity: np.ndarray | float | None = None
+
+    def _arrays(self) -> tuple[tuple[int, ...], tuple[np.ndarray, ...]]:
+        """Channel shape and the six fields as float (k,) arrays (trend filled in)."""
+        values = [
+            self.position,
+            self.velocity,
+            self.acceleration,
+            self.cp_offset,
+            self.position if self.trend_position is None else self.trend_position,
+            self.velocity if self.trend_velocity is None else self.trend_velocity,
+        ]
+        arrays = [np.asarray(v, dtype=float) for v in values]
+        try:
+            shape = np.broadcast_shapes(*(a.shape for a in arrays))
+        except ValueError:
+            raise ComfusionError("initial condition fields have inconsistent shapes") from None
+        if len(shape) > 1:
+            raise ComfusionError(f"initial condition must be one value per channel, got {shape}")
+        if not all(np.isfinite(a).all() for a in arrays):
+            raise ComfusionError("initial condition has NaN/inf values")
+        return shape, tuple(np.broadcast_to(a, shape).reshape(-1) for a in arrays)
+
+
+# The local quadratic (position, velocity, acceleration bias) is fitted to the first 0.5 s;
+# the trend and the cp offset are fits weighted by the H3 impulse response over up to 8 t2
+# (3.2 s at f2 = 0.4 Hz).
+_FIT_S = 0.5
+_LEVEL_TAU2 = 8.0
+# Zero-phase mode extends each end by 12 time constants of the filter: the forward pass's
+# memory of the data has decayed there to (1 + 12) exp(-12) = 8e-5 when the backward pass starts.
+_PAD_TAU = 12.0
+
+
+def _min_samples(fs_hz: float) -> int:
+    return max(3, round(_FIT_S * fs_hz))
+
+
+def _check_signals(
+    kin: np.ndarray, acc: np.ndarray, cp: np.ndarray, min_samples: int, fs_hz: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]:
+    """Validate three (n,) or (n, k) signals; return float (n, k) copies and the channel shape."""
+    arrays = []
+    for name, x in (("kin", kin), ("acc", acc), ("cp", cp)):
+        a = np.asarray(x, dtype=float)
+        if a.ndim not in (1, 2):
+            raise ComfusionError(f"{name} must have shape (n,) or (n, k), got {a.shape}")
+        if not np.isfinite(a).all():
+            bad = int(np.count_nonzero(~np.isfinite(a)))
+            raise ComfusionError(f"{name} has {bad} NaN/inf value(s): fill gaps before filtering")
+        arrays.append(a)
+    if not arrays[0].shape == arrays[1].shape == arrays[2].shape:
+        shapes = ", ".join(str(a.shape) for a in arrays)
+        raise ComfusionError(f"kin, acc and cp must have the same shape, got {shapes}")
+    n = arrays[0].shape[0]
+    if n < min_samples:
+        raise ComfusionError(
+            f"too short to filter: {n} sample(s), need at least {min_samples} "
+            f"({min_samples / fs_hz:.3g} s at {fs_hz:g} Hz)"
+        )
+    kin2, acc2, cp2 = (a.reshape(n, -1) for a in arrays)
+    return kin2, acc2, cp2, arrays[0].shape[1:]
+
+
+def _weighted_polyfit(t: np.ndarray, y: np.ndarray, degree: int, weights=None) -> np.ndarray:
+    """Coefficients (degree + 1, k), lowest first, of the least-squares fit of (m, k) ``y``."""
+    vander = np.vander(t, degree + 1, increasing=True)
+    if weights is not None:
+        root = np.sqrt(weights)[:, None]
+        vander, y = vander * root, y * root
+    return np.linalg.lstsq(vander, y, rcond=None)[0]
+
+
+def _fit_start(
+    kin: np.ndarray, acc: np.ndarray, cp: np.ndarray, design: ComplementaryDesign
+) -> tuple[np.ndarray, ...]:
+    """The six :class:`InitialCondition` fields, each (k,), at the start of (n, k) signals.
+
+    Position and velocity: quadratic fit of kin minus the double integral of acc (trapezoidal,
+    the exact inverse of the Tustin differentiator): acc carries the CoM's oscillation, so the
+    fit only follows the slow rest, and its quadratic term is the bias of acc. Acceleration:
+    the first acc sample less that bias (a smoothed acc would miss the oscillation, and its
+    error shows in the fused CoM at high rates). Trend and cp offset: line fit of kin and mean
+    of cp - kin weighted by the H3 impulse response, the mirror image of the memory that the
+    slow filters have in steady operation.
+    """
+    fs = design.fs_hz
+    m = min(kin.shape[0], _min_samples(fs))
+    t = np.arange(m) / fs
+    zero = np.zeros((1, kin.shape[1]))
+    vel = np.concatenate([zero, np.cumsum(acc[1:m] + acc[: m - 1], axis=0) / (2.0 * fs)])
+    pos = np.concatenate([zero, np.cumsum(vel[1:] + vel[:-1], axis=0) / (2.0 * fs)])
+    local = _weighted_polyfit(t, kin[:m] - pos, 2)
+    # the measured acceleration at the first sample, less the bias that the fit found
+    acceleration = acc[0] + 2.0 * local[2]
+    m_slow = min(kin.shape[0], math.ceil(_LEVEL_TAU2 * design.tau2_s * fs))
+    weights = signal.lfilter(*design.h3("ba"), np.eye(1, m_slow)[0])
+    t_slow = np.arange(m_slow) / fs
+    trend = _weighted_polyfit(t_slow, kin[:m_slow], 1, weights)
+    offset = _weighted_polyfit(t_slow, cp[:m_slow] - kin[:m_slow], 0, weights)[0]
+    return local[0], local[1], acceleration, offset, trend[0], trend[1]
+
+
+def estimate_initial_condition(
+    kin: np.ndarray, acc: np.ndarray, cp: np.ndarray, design: ComplementaryDesign
+) -> InitialCondition:
+    """Estimate the polynomial history before the first sample of (n,) or (n, k) signals.
+
+    ``kin``, ``cp`` (m) and ``acc`` (m/s²) are sampled at ``design.fs_hz``, time on axis 0,
+    starting at the first sample to be filtered. Position and velocity: quadratic fit of kin
+    minus the double integral of acc over the first 0.5 s; acceleration: the first acc sample
+    less the bias (quadratic term) of that fit; trend (line) and cp offset: fits of kin and
+    cp - kin weighted by the H3 impulse response over up to 8 t2. Needs at least 3 samples;
+    8 t2 (3.2 s at f2 = 0.4 Hz) gives the full fit.
+    """
+    kin2, acc2, cp2, shape = _check_signals(kin, acc, cp, 3, design.fs_hz)
+    return InitialCondition(*(f.reshape(shape) for f in _fit_start(kin2, acc2, cp2, design)))
+
+
+def _history(
+    fields: tuple[np.ndarray, ...], fs_hz: float, shift_s: float = 0.0
+) -> dict[str, np.ndarray]:
+    """Sample-index polynomial coefficients (3, k) of the histories of each filter's input.
+
+    ``fields`` are the six (k,) :class:`InitialCondition` fields at t = 0; the coefficients are
+    in the index n counted from t = ``shift_s`` (n = 0 there). Keys: ``kin_fast`` and ``acc``
+    (for the t1 filters), ``kin_slow`` and ``cp`` (for H3).
+    """
+    position, velocity, acceleration, cp_offset, trend_position, trend_velocity = fields
+    zero = np.zeros_like(position)
+    p = position + velocity * shift_s + 0.5 * acceleration * shift_s**2
+    v = velocity + acceleration * shift_s
+    slow = np.stack([trend_position + trend_velocity * shift_s, trend_velocity / fs_hz, zero])
+    return {
+        "kin_fast": np.stack([p, v / fs_hz, acceleration / (2.0 * fs_hz**2)]),
+        "acc": np.stack([acceleration, zero, zero]),
+        "kin_slow": slow,
+        "cp": slow + np.stack([cp_offset, zero, zero]),
+    }
+
+
+class _Section:
+    """One second-order filter applied with lfilter, and its polynomial steady states."""
+
+    __slots__ = ("_gain", "_inv", "_state", "a", "b")
+
+    def __init__(self, b: np.ndarray, a: np.ndarray) -> None:
+        self.b = np.asarray(b, dtype=float) / a[0]
+        self.a = np.asarray(a, dtype=float) / a[0]
+        order = len(self.a) - 1
+        b_full = np.concatenate([self.b, np.zeros(order + 1 - len(self.b))])
+        # transposed direct form II, as lfilter: z[n] = A z[n-1] + B u[n], y[n] = z0[n-1] + b0 u[n]
+        self._state = np.zeros((order, order))
+        self._state[:, 0] = -self.a[1:]
+        self._state[:-1, 1:] = np.eye(order - 1)
+        self._gain = b_full[1:] - self.a[1:] * b_full[0]
+        self._inv = np.linalg.inv(np.eye(order) - self._state)
+
+    def steady_state(self, coef: np.ndarray) -> np.ndarray:
+        """lfilter ``zi`` (order, k) after the input u[n] = c0 + c1 n + c2 n² for all n < 0.
+
+        ``coef`` is (3, k). With the ansatz z[n] = Z0 + Z1 n + Z2 n², matching powers of n in
+        z[n] = A z[n-1] + B u[n] gives three linear systems; zi is z[-1].
+        """
+        c0, c1, c2 = coef
+        z2 = self._inv @ np.outer(self._gain, c2)
+        z1 = self._inv @ (np.outer(self._gain, c1) - 2.0 * self._state @ z2)
+        z0 = self._inv @ (np.outer(self._gain, c0) - self._state @ z1 + self._state @ z2)
+        return z0 - z1 + z2
+
+    def steady_output(self, coef: np.ndarray) -> np.ndarray:
+        """Coefficients (3, k) of the steady-state output polynomial for the input ``coef``."""
+        n = np.arange(3.0)[:, None]
+        u = coef[0] + n * coef[1] + n**2 * coef[2]
+        y = signal.lfilter(self.b, self.a, u, axis=0, zi=self.steady_state(coef))[0]
+        return np.stack(
+            [y[0], (-3.0 * y[0] + 4.0 * y[1] - y[2]) / 2.0, (y[0] - 2 * y[1] + y[2]) / 2]
+        )
+
+    def apply(self, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return signal.lfilter(self.b, self.a, x, axis=0, zi=zi)
+
+    def apply_zero_phase(self, x: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """Forward-backward filter (n, k) ``x`` whose history before x[0] and future after
+        x[-1] are the polynomials ``start`` and ``end`` (3, k), in index counted forward from
+        x[0] and from x[-1] respectively (|H|² response, no phase)."""
+        forward = self.apply(x, self.steady_state(start))[0]
+        # the backward pass sees the forward output's steady response to the future polynomial,
+        # written in reversed time (n -> -n)
+        future = self.steady_output(end) * np.array([1.0, -1.0, 1.0])[:, None]
+        return self.apply(forward[::-1], self.steady_state(future))[0][::-1]
+
+
+# ----------------------------------------------------------------------------------------------
+# causal (streaming) filter
+# ----------------------------------------------------------------------------------------------
+
+
+class ComplementaryFilter:
+    """Streaming causal complementary filter (the paper's online estimator, issue #7).
+
+    Build it from a :class:`ComplementaryDesign` and an :class:`InitialCondition` (or call
+    :meth:`initialize` with the first samples of the data, or :meth:`set_initial_condition`),
+    then feed samples to :meth:`update`: one sample (shape ``()`` or ``(k,)``, as the channels
+    given at initialisation) or a chunk (``(m,)`` or ``(m, k)``). The state is carried between
+    calls, so any chunking of the same data gives :func:`fuse_causal`'s result.
+
+    The fusion is computed as ``com = (kin - H3 kin - D²H2 kin) + H2 acc + H3 cp``: three
+    second-order filters (H3 on cp and kin together, H2, D²H2), designed once at construction.
+    """
+
+    def __init__(
+        self, design: ComplementaryDesign, initial: InitialCondition | None = None
+    ) -> None:
+        self.design = design
+        self._h3 = _Section(*design.h3("ba"))
+        self._h2 = _Section(*design.h2("ba"))
+        self._g = _Section(*design.d2h2("ba"))
+        self._channels: tuple[int, ...] | None = None
+        self._k = 0
+        self._zi: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        if initial is not None:
+            self.set_initial_condition(initial)
+
+    @property
+    def channels(self) -> tuple[int, ...] | None:
+        """Shape of one sample, ``()`` or ``(k,)``; None before initialisation."""
+        return self._channels
+
+    def initialize(
+        self, kin_window: np.ndarray, acc_window: np.ndarray, cp_window: np.ndarray
+    ) -> InitialCondition:
+        """Set the state from the first samples, by :func:`estimate_initial_condition`.
+
+        The windows (``(m,)`` or ``(m, k)``; kin, cp in m, acc in m/s²) start at the first
+        sample that :meth:`update` will receive; they are only used for the fit (feed them to
+        :meth:`update` afterwards). Give 0.5 s at least, and up to 8 t2 (3.2 s at
+        f2 = 0.4 Hz) for the best cp offset. Returns the fitted condition.
+        """
+        initial = estimate_initial_condition(kin_window, acc_window, cp_window, self.design)
+        self.set_initial_condition(initial)
+        return initial
+
+    def set_initial_condition(self, initial: InitialCondition) -> None:
+        """Put every filter in the steady state of ``initial``'s polynomial history."""
+        shape, fields = initial._arrays()
+        history = _history(fields, self.design.fs_hz)
+        self._channels = shape
+        self._k = fields[0].size
+        self._zi = (
+            self._h3.steady_state(np.concatenate([history["cp"], history["kin_slow"]], axis=1)),
+            self._h2.steady_state(history["acc"]),
+            self._g.steady_state(history["kin_fast"]),
+        )
+
+    def update(self, kin: np.ndarray, acc: np.ndarray, cp: np.ndarray) -> FusionResult:
+        """Causal estimate for one sample or a chunk (kin, cp in m, acc in m/s², finite).
+
+        Returns a :class:`FusionResult` of the input's shape and advances the state.
+        """
+        if self._zi is None:
+            raise ComfusionError("initialise the filter before update()")
+        kin = np.asarray(kin, dtype=float)
+        shape = kin.shape
+        if shape != self._channels and shape[1:] != self._channels:
+            raise ComfusionError(
+                f"expected one sample of shape {self._channels} or a chunk (m, *{self._channels}),"
+                f" got {shape}"
+            )
+        acc = np.asarray(acc, dtype=float)
+        cp = np.asarray(cp, dtype=float)
+        if acc.shape != shape or cp.shape != shape:
+            raise ComfusionError(
+                f"kin, acc and cp must have the same shape, got {shape}, {acc.shape}, {cp.shape}"
+            )
+        k = self._k
+        kin2, acc2, cp2 = kin.reshape(-1, k), acc.reshape(-1, k), cp.reshape(-1, k)
+        if not (np.isfinite(kin2).all() and np.isfinite(acc2).all() and np.isfinite(cp2).all()):
+            raise ComfusionError("kin, acc or cp has NaN/inf values: fill gaps before filtering")
+        zi3, zi2, zig = self._zi
+        low, zi3 = self._h3.apply(np.concatenate([cp2, kin2], axis=1), zi3)
+        acc_part, zi2 = self._h2.apply(acc2, zi2)
+        high, zig = self._g.apply(kin2, zig)
+        self._zi = (zi3, zi2, zig)
+        return _result(kin2 - low[:, k:] - high, acc_part, low[:, :k], shape)
+
+
+def _result(
+    kin_part: np.ndarray, acc_part: np.ndarray, cp_part: np.ndarray, shape: tuple[int, ...]
+) -> FusionResult:
+    com = kin_part + acc_part + cp_part
+    return FusionResult(
+        com=com.reshape(shape),
+        kin_part=kin_part.reshape(shape),
+        acc_part=acc_part.reshape(shape),
+        cp_part=cp_part.reshape(shape),
+    )
+
+
+def fuse_causal(
+    kin: np.ndarray,
+    acc: np.ndarray,
+    cp: np.ndarray,
+    fs: float,
+    f1: float = 4.0,
+    f2: float = 0.4,
+    initial: InitialCondition | None = None,
+) -> FusionResult:
+    """Causal (online) complementary fusion of (n,) or (n, k) signals sampled at ``fs`` (Hz).
+
+    ``kin`` and ``cp`` in m, ``acc`` in m/s², lab frame, time on axis 0, all finite; ``f1`` and
+    ``f2`` (Hz) are the crossovers. The state before the first sample is the steady state of
+    ``initial`` or, by default, of the history estimated from the start of the data
+    (:func:`estimate_initial_condition`; needs 0.5 s of samples). This is
+    :class:`ComplementaryFilter` run over the whole signal as one chunk.
+    """
+    design = ComplementaryDesign(f1, f2, fs)
+    _check_signals(kin, acc, cp, _min_samples(fs) if initial is None else 1, fs)
+    stream = ComplementaryFilter(design)
+    if initial is None:
+        stream.initialize(kin, acc, cp)
+    else:
+        stream.set_initial_condition(initial)
+    return stream.update(kin, acc, cp)
+
+
+# ----------------------------------------------------------------------------------------------
+# zero-phase fusion
+# ----------------------------------------------------------------------------------------------
+
+
+def fuse_zero_phase(
+    kin: np.ndarray,
+    acc: np.ndarray,
+    cp: np.ndarray,
+    fs: float,
+    f1: float = 4.0,
+    f2: float = 0.4,
+) -> FusionResult:
+    """Zero-phase complementary fusion of (n,) or (n, k) signals at ``fs`` (Hz): file mode.
+
+    ``kin`` and ``cp`` in m, ``acc`` in m/s², time on axis 0, finite, at least 0.5 s. The real
+    weights (:meth:`ComplementaryDesign.zero_phase_weights`) are ``|H3|²`` on cp, ``-|D H2|²``
+    on acc and ``1 - |D²H2|² - |H3|²`` on kin, each applied as a forward-backward pass of a
+    second-order filter, so neither the CoM nor the noise is shifted; they sum to one (with D²
+    on the acc weight), so the true CoM passes with unit gain.
+
+    Ends: the history before the first sample and the future after the last are the
+    polynomials of :func:`estimate_initial_condition` fitted to each end (in reversed time for
+    the last). The forward pass starts in the steady state of the history; the signal is
+    extended by 12 time constants of each filter with the future polynomial, and the backward
+    pass starts in the steady state of the forward filter's response to it, where the forward
+    pass no longer remembers the data.
+    """
+    design = ComplementaryDesign(f1, f2, fs)
+    kin2, acc2, cp2, shape = _check_signals(kin, acc, cp, _min_samples(fs), fs)
+    _warn_if_negative(design)
+    n, k = kin2.shape
+    start = _history(_fit_start(kin2, acc2, cp2, design), fs)
+    reversed_fit = _fit_start(kin2[::-1], acc2[::-1], cp2[::-1], design)
+    # fitted in reversed time: the velocities change sign
+    end_fields = tuple(-f if i in (1, 5) else f for i, f in enumerate(reversed_fit))
+    end = _history(end_fields, fs)
+
+    def zero_phase(section: _Section, names: tuple[str, ...], data: tuple[np.ndarray, ...], tau):
+        """Forward-backward ``section`` over ``data`` (stacked on axis 1), extended after
+        the end by 12 ``tau`` of the future polynomial ``end[name]``."""
+        pad = math.ceil(_PAD_TAU * tau * fs)
+        steps = np.arange(1.0, pad + 1.0)[:, None]
+        x = np.concatenate(
+            [
+                np.concatenate([d, end[name][0] + steps * end[name][1] + steps**2 * end[name][2]])
+                for name, d in zip(names, data, strict=True)
+            ],
+            axis=1,
+        )
+        future = _history(end_fields, fs, shift_s=pad / fs)
+        coef_start = np.concatenate([start[name] for name in names], axis=1)
+        coef_end = np.concatenate([future[name] for name in names], axis=1)
+        return section.apply_zero_phase(x, coef_start, coef_end)[:n]
+
+    t1, t2 = design.tau1_s, design.tau2_s
+    low = zero_phase(_Section(*design.h3("ba")), ("cp", "kin_slow"), (cp2, kin2), t2)
+    acc_part = -zero_phase(_Section(*design.dh2("ba")), ("acc",), (acc2,), t1)
+    high = zero_phase(_Section(*design.d2h2("ba")), ("kin_fast",), (kin2,), t1)
+    return _result(kin2 - low[:, k:] - high, acc_part, low[:, :k], (n, *shape))
+
+
+def _warn_if_negative(design: ComplementaryDesign) -> None:
+    """Warn when the zero-phase kin weight is negative somewhere (kin would enter inverted).
+
+    With f2 < f1 it cannot be, 1 - x⁴/(1+x²)² >= 1/(1+x²)² >= 1/(1+y²)² (x = Ω t1 <= y = Ω t2),
+    so this guards the design against future changes of the weights.
+    """
+    freqs = np.linspace(0.0, design.fs_hz / 2.0, 4097)[:-1]
+    weights = design.zero_phase_weights(freqs).kin
+    if np.min(weights) < -1e-9:
+        worst = freqs[np.argmin(weights)]
+        warnings.warn(
+            f"the zero-phase kin weight is negative (min {np.min(weights):.3g} at {worst:.3g} Hz)"
+            f" with f1 = {design.f1_hz} Hz, f2 = {design.f2_hz} Hz: kin enters inverted there",
+            DataWarning,
+            stacklevel=3,
+        )
