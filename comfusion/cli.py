@@ -94,3 +94,77 @@ def tables(name: str, sex: str, as_json: bool) -> None:
         click.echo(json.dumps(table_as_dict(table), indent=2, allow_nan=False))
     else:
         click.echo(format_table(table), nl=False)
+
+
+@main.command()
+@click.argument("inputs", nargs=-1, required=True)
+@click.option("-o", "--output", help="Output file, DIR/ (one file per trial), or - (stdout).")
+@click.option(
+    "--format", "fmt", type=click.Choice(["csv", "hdf5", "c3d"]), default="csv", show_default=True
+)
+@click.option("--mass", type=float, help="Body mass in kg (overrides every other source).")
+@click.option(
+    "--static", type=click.Path(dir_okay=False), help="Standing trial to weigh the subject on."
+)
+@click.option("--table", type=click.Choice(["dumas", "deleva"]), default="dumas", show_default=True)
+@click.option("--sex", type=click.Choice(["male", "female"]), default="male", show_default=True)
+@click.option("--markerset", help="Built-in marker set name or a marker-set TOML file.")
+@click.option(
+    "--hip", type=click.Choice(["harrington", "davis"]), default="harrington", show_default=True
+)
+@click.option(
+    "--method",
+    type=click.Choice(["complementary", "kalman", "masuya", "kinematic"]),
+    default="complementary",
+    show_default=True,
+)
+@click.option(
+    "--mode", type=click.Choice(["zero-phase", "causal"]), default="zero-phase", show_default=True
+)
+@click.option("--f1", type=float, default=4.0, show_default=True, help="Upper crossover, Hz.")
+@click.option("--f2", type=float, default=0.4, show_default=True, help="Lower crossover, Hz.")
+@click.option(
+    "--crossover", type=click.Choice(["fixed", "auto"]), default="fixed", show_default=True
+)
+@click.option("--flight-threshold", type=float, default=100.0, show_default=True, help="N.")
+@click.option(
+    "--zero",
+    default="auto",
+    show_default=True,
+    help="Plate zeroing: auto (detected unloaded periods), off, or START:END seconds.",
+)
+@click.option("--max-gap", type=int, default=10, show_default=True, help="Frames filled in gaps.")
+@click.option("--components", is_flag=True, help="Also output the three filtered contributions.")
+@click.option("--jobs", type=int, default=None, help="Worker processes [default: CPU count].")
+@click.option("--dask", "dask_address", help="Submit to a Dask scheduler at this address.")
+@click.option("--overwrite", is_flag=True, help="Redo trials whose output is up to date.")
+@click.option("--quiet", is_flag=True, help="No progress bar and no per-trial lines.")
+@click.option("--log-json", type=click.Path(dir_okay=False), help="One JSON line per trial.")
+@_handles_errors
+def run(inputs, output, fmt, **settings) -> None:
+    """Estimate the centre of mass of C3D trials (files, folders, globs) and write the results.
+
+    Exit status: 0 when every trial was done (or was up to date), 1 when some trial failed (the
+    others are still written; a summary says which and why), 2 for a usage error.
+    """
+    from .runner import run_command
+
+    status = run_command(inputs, output, fmt, **settings)
+    sys.exit(status)
+
+
+@main.command()
+@click.argument("results", nargs=-1, required=True, type=click.Path())
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="HTML file.")
+@click.option("--title", help="Title of the report.")
+@_handles_errors
+def report(results, output, title) -> None:
+    """Write a self-contained HTML report of result files (CSV or HDF5) or folders of them."""
+    from .report import build_report
+
+    summary = build_report(list(results), output, title=title)
+    click.echo(
+        f"comfusion: report of {summary.n_trials} trial(s), {summary.figures} figures -> "
+        f"{summary.output}",
+        err=True,
+    )

@@ -364,7 +364,16 @@ _LEVEL_TAU2 = 8.0
 _PAD_TAU = 12.0
 
 
+# The shortest trial accepted: the start fit uses whatever is available up to _FIT_S (a single
+# running stance recorded alone lasts about 0.3 s).
+_MIN_S = 0.1
+
+
 def _min_samples(fs_hz: float) -> int:
+    return max(5, round(_MIN_S * fs_hz))
+
+
+def _fit_samples(fs_hz: float) -> int:
     return max(3, round(_FIT_S * fs_hz))
 
 
@@ -417,7 +426,7 @@ def _fit_start(
     slow filters have in steady operation.
     """
     fs = design.fs_hz
-    m = min(kin.shape[0], _min_samples(fs))
+    m = min(kin.shape[0], _fit_samples(fs))
     t = np.arange(m) / fs
     zero = np.zeros((1, kin.shape[1]))
     vel = np.concatenate([zero, np.cumsum(acc[1:m] + acc[: m - 1], axis=0) / (2.0 * fs)])

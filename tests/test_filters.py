@@ -476,8 +476,8 @@ def test_non_finite_input_raises(fuse, bad):
 
 @pytest.mark.parametrize("fuse", FUSERS)
 def test_too_short_input_says_how_many_samples(fuse):
-    x = np.zeros((30, 3))
-    with pytest.raises(ComfusionError, match="need at least 50"):
+    x = np.zeros((8, 3))
+    with pytest.raises(ComfusionError, match="need at least 10"):
         fuse(x, x, x, 100.0)
 
 

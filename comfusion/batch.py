@@ -1,0 +1,321 @@
+"""Many trials: input expansion, output planning, reruns, and isolated parallel workers.
+
+A trial is processed in a worker process (or a Dask worker); whatever goes wrong there — a bad
+file, a missing marker, even a crash of the C3D library — becomes one failed result with a
+one-line reason, and the other trials go on. Outputs are written atomically by the writers.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as futures
+import dataclasses
+import glob
+import hashlib
+import json
+import os
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import ComfusionError
+
+__all__ = [
+    "FORMATS",
+    "Task",
+    "TaskResult",
+    "expand_inputs",
+    "plan_tasks",
+    "process_task",
+    "run_tasks",
+    "settings_fingerprint",
+]
+
+FORMATS = {"csv": ".com.csv", "hdf5": ".com.h5", "c3d": ".com.c3d"}
+
+
+@dataclass(frozen=True)
+class Task:
+    """One trial to process and where its result goes."""
+
+    trial: Path
+    output: Path | None  # None: stdout (csv) or the shared HDF5 file (written by the parent)
+    fmt: str
+    options: object  # pipeline.Options (kept untyped so this module imports fast)
+    fingerprint: str
+    return_estimate: bool = False  # HDF5: the parent writes the groups
+
+
+@dataclass
+class TaskResult:
+    """What happened to one trial (one JSON line of --log-json)."""
+
+    file: str
+    status: str  # "done", "skipped", "failed"
+    output: str | None = None
+    frames: int | None = None
+    mass_kg: float | None = None
+    mass_source: str | None = None
+    contact_pct: float | None = None
+    wrench_complete_pct: float | None = None
+    method: str | None = None
+    seconds: float | None = None
+    error: str | None = None
+    warnings: list[str] = dataclasses.field(default_factory=list)
+    estimate: object | None = None  # only when the parent must write it
+
+    def log_record(self) -> dict:
+        """JSON-ready record (without the arrays)."""
+        record = dataclasses.asdict(self)
+        record.pop("estimate")
+        return record
+
+
+def settings_fingerprint(options) -> str:
+    """Short hash of the settings and the comfusion version: reruns with the same fingerprint
+    and an output newer than the trial are skipped."""
+    from . import __version__
+
+    payload = json.dumps(
+        {"version": __version__, **dataclasses.asdict(options)}, sort_keys=True, default=str
+    )
+    return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+def _is_c3d(path: Path) -> bool:
+    return path.suffix.lower() == ".c3d" and not path.name.lower().endswith(".com.c3d")
+
+
+def expand_inputs(inputs: Iterable[str]) -> list[tuple[Path, Path]]:
+    """Files, folders (searched recursively for ``*.c3d``, any case) and glob patterns ->
+    (trial, path relative to its input root) pairs, in a stable order without duplicates.
+    A path that does not exist is kept, so that it fails with its own one-line error."""
+    found: list[tuple[Path, Path]] = []
+    seen: set[Path] = set()
+
+    def add(path: Path, relative: Path) -> None:
+        key = path.resolve()
+        if key not in seen:
+            seen.add(key)
+            found.append((path, relative))
+
+    for item in inputs:
+        path = Path(item)
+        if path.is_dir():
+            for trial in sorted(p for p in path.rglob("*") if p.is_file() and _is_c3d(p)):
+                add(trial, trial.relative_to(path))
+        elif glob.has_magic(item):
+            base = Path(item.split("*")[0].split("?")[0].split("[")[0])
+            base = base if base.is_dir() else base.parent
+            matches = sorted(Path(m) for m in glob.glob(item, recursive=True))
+            for trial in (m for m in matches if m.is_file() and _is_c3d(m)):
+                try:
+                    add(trial, trial.relative_to(base))
+                except ValueError:
+                    add(trial, Path(trial.name))
+        else:
+            add(path, Path(path.name))
+    return found
+
+
+def _output_name(relative: Path, fmt: str) -> Path:
+    return relative.with_name(relative.stem + FORMATS[fmt])
+
+
+def plan_tasks(
+    trials: list[tuple[Path, Path]], output: str | None, fmt: str, options
+) -> tuple[list[Task], Path | None]:
+    """Decide where each trial's result goes. Returns the tasks and, for HDF5 into one file,
+    that file (the parent process writes it).
+
+    - no ``-o``: beside each trial (``trial.com.csv``, ``.com.h5``, ``.com.c3d``);
+    - ``-o -``: standard output (CSV, one trial);
+    - ``-o DIR/`` (trailing slash or an existing folder): one file per trial in DIR, keeping the
+      input folder structure;
+    - ``-o FILE``: one trial's file, or for HDF5 one study file with a group per trial.
+    """
+    fingerprint = settings_fingerprint(options)
+    if output == "-":
+        if fmt != "csv":
+            raise ComfusionError("-o - (standard output) needs --format csv")
+        if len(trials) != 1:
+            raise ComfusionError(f"-o - writes one trial, {len(trials)} were given")
+        return [Task(trials[0][0], None, fmt, options, fingerprint)], None
+    is_dir = output is not None and (output.endswith(("/", os.sep)) or Path(output).is_dir())
+    if output is not None and not is_dir and fmt == "hdf5":
+        study = Path(output)
+        return [
+            Task(t, None, fmt, options, fingerprint, return_estimate=True) for t, _ in trials
+        ], study
+    if output is not None and not is_dir and len(trials) > 1:
+        raise ComfusionError(
+            f"-o {output} names one file but {len(trials)} trials were given; "
+            "use -o DIR/ (or --format hdf5 for one study file)"
+        )
+    tasks = []
+    for trial, relative in trials:
+        if output is None:
+            destination = trial.with_name(trial.stem + FORMATS[fmt])
+        elif is_dir:
+            destination = Path(output) / _output_name(relative, fmt)
+        else:
+            destination = Path(output)
+        tasks.append(Task(trial, destination, fmt, options, fingerprint, fmt == "hdf5"))
+    return tasks, None
+
+
+def provenance_path(output: Path) -> Path:
+    """Sidecar JSON recording how an output was made (settings, mass, source file hash)."""
+    return output.with_name(output.name + ".json")
+
+
+def is_up_to_date(task: Task) -> bool:
+    """An output newer than its trial, made with the same settings fingerprint."""
+    if task.output is None or not task.output.exists() or not task.trial.exists():
+        return False
+    sidecar = provenance_path(task.output)
+    try:
+        record = json.loads(sidecar.read_text())
+    except (OSError, ValueError):
+        return False
+    newer = task.output.stat().st_mtime >= task.trial.stat().st_mtime
+    return newer and record.get("fingerprint") == task.fingerprint
+
+
+def _summary(task: Task, estimate, seconds: float) -> TaskResult:
+    import numpy as np
+
+    return TaskResult(
+        file=str(task.trial),
+        status="done",
+        output=str(task.output) if task.output else None,
+        frames=estimate.n_frames,
+        mass_kg=None if estimate.mass_kg is None else round(estimate.mass_kg, 3),
+        mass_source=estimate.mass_source,
+        contact_pct=round(100 * float(np.mean(estimate.contact)), 1),
+        wrench_complete_pct=round(100 * float(np.mean(estimate.wrench_complete)), 1),
+        method=estimate.options.method,
+        seconds=round(seconds, 3),
+    )
+
+
+def process_task(task: Task) -> TaskResult:
+    """Estimate one trial and write its output; never raises for a bad trial."""
+    import warnings
+
+    from .errors import DataWarning
+
+    start = time.perf_counter()
+    try:
+        from .export import write_estimate
+        from .pipeline import estimate
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", DataWarning)
+            result_estimate = estimate(task.trial, task.options)
+        if not task.return_estimate or task.output is not None:
+            write_estimate(result_estimate, task.output, task.fmt, task.fingerprint)
+        result = _summary(task, result_estimate, time.perf_counter() - start)
+        if task.return_estimate and task.output is None:
+            result.estimate = result_estimate
+        result.warnings = [
+            " ".join(str(w.message).split()) for w in caught if issubclass(w.category, DataWarning)
+        ]
+        return result
+    except ComfusionError as error:
+        message = str(error.with_path(task.trial))
+    except MemoryError:
+        message = f"{task.trial}: out of memory"
+    except Exception as error:  # a bug or a library failure: still one line
+        message = f"{task.trial}: unexpected {type(error).__name__}: {error}"
+    return TaskResult(
+        file=str(task.trial),
+        status="failed",
+        error=" ".join(message.split()),
+        seconds=round(time.perf_counter() - start, 3),
+    )
+
+
+def _crashed(task: Task, detail: str) -> TaskResult:
+    return TaskResult(
+        file=str(task.trial),
+        status="failed",
+        error=f"{task.trial}: the worker process died while reading it ({detail})",
+    )
+
+
+def run_tasks(
+    tasks: list[Task],
+    jobs: int,
+    on_result: Callable[[TaskResult], None],
+    dask_address: str | None = None,
+) -> None:
+    """Run ``process_task`` over ``tasks`` and report each result through ``on_result`` (in the
+    parent, in completion order).
+
+    One trial runs in this process. Several run in worker processes, at most ``jobs`` at a time:
+    a worker that dies (a segmentation fault in a C library, killed by the OS) breaks the pool;
+    the trials that were in flight are then rerun one at a time in fresh single-worker pools, so
+    that exactly the trial that kills its worker is reported as failed, and the rest go on.
+    """
+    if dask_address:
+        _run_on_dask(tasks, dask_address, on_result)
+    elif len(tasks) == 1:
+        on_result(process_task(tasks[0]))
+    else:
+        _run_in_pool(tasks, max(1, jobs), on_result)
+
+
+def _run_alone(task: Task, context) -> TaskResult:
+    with futures.ProcessPoolExecutor(1, mp_context=context) as pool:
+        try:
+            return pool.submit(process_task, task).result()
+        except futures.process.BrokenProcessPool as error:
+            return _crashed(task, str(error) or "crashed")
+
+
+def _run_in_pool(tasks: list[Task], jobs: int, on_result) -> None:
+    import collections
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn" if os.name == "nt" else "forkserver")
+    queue = collections.deque(tasks)
+    while queue:
+        suspects: list[Task] = []
+        with futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
+            in_flight: dict[futures.Future, Task] = {}
+            while (queue or in_flight) and not suspects:
+                while queue and len(in_flight) < jobs:
+                    task = queue.popleft()
+                    in_flight[pool.submit(process_task, task)] = task
+                done, _ = futures.wait(in_flight, return_when=futures.FIRST_COMPLETED)
+                for future in done:
+                    task = in_flight.pop(future)
+                    try:
+                        on_result(future.result())
+                    except futures.process.BrokenProcessPool:
+                        suspects.append(task)
+            suspects.extend(in_flight.values())
+        for task in suspects:  # alone, so that a crash is pinned on the trial that caused it
+            on_result(_run_alone(task, context))
+
+
+def _run_on_dask(tasks: list[Task], address: str, on_result) -> None:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ComfusionError(
+            "--dask needs the optional extra: pip install 'comfusion[dask]'"
+        ) from None
+    try:
+        client = Client(address, timeout="10s")
+    except OSError as error:
+        raise ComfusionError(f"cannot reach the Dask scheduler at {address}: {error}") from None
+    with client:
+        submitted = {client.submit(process_task, task, pure=False): task for task in tasks}
+        for future in as_completed(submitted):
+            task = submitted[future]
+            try:
+                on_result(future.result())
+            except Exception as error:  # KilledWorker and friends: the trial killed its worker
+                on_result(_crashed(task, f"{type(error).__name__}: {error}"))

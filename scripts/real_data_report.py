@@ -1,0 +1,88 @@
+"""Run every real trial of ../shared/data through comfusion and print the README's real-data table.
+
+For each trial with usable plates and a marker set: the mass used and its source, the dynamic
+consistency (correlation and RMS of the vertical CoM acceleration against F/m - g, both 6 Hz
+low-passed, on wrench-complete frames) of the fused CoM and of kin, the largest |fused - kin|,
+and for trials with flight the mid-flight vertical acceleration error (% of g).
+
+    python scripts/real_data_report.py [--method ...] [--crossover auto]
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from comfusion.errors import ComfusionError
+from comfusion.pipeline import GRAVITY, Options, estimate
+from comfusion.validate import dynamic_consistency, mid_flight_acceleration_error
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+MARKERSETS = Path(__file__).resolve().parents[1] / "anthropometry" / "markersets"
+# Trials whose labels no built-in set serves, with the shipped example file that maps them.
+EXAMPLE_SETS = {
+    "pyorerun_running_0002.c3d": MARKERSETS / "example-qualisys-running.toml",
+    "opensim_walking2.c3d": MARKERSETS / "example-opensim-walking.toml",
+}
+
+
+def evaluate(path: Path, options: Options) -> dict:
+    """The real-data numbers of one trial (raises ComfusionError when it cannot run)."""
+    markerset = EXAMPLE_SETS.get(path.name)
+    if markerset is not None and markerset.exists():
+        options = Options(**{**options.__dict__, "markerset": str(markerset)})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        est = estimate(path, options)
+    up = {"+x": 0, "+y": 1, "+z": 2, "-x": 0, "-y": 1, "-z": 2}[est.vertical_axis]
+    sign = -1.0 if est.vertical_axis.startswith("-") else 1.0
+    vertical = sign * est.grf[:, up]
+    fs = est.point_rate_hz
+    row = {"trial": path.name, "mass": est.mass_kg, "source": est.mass_source}
+    for name in ("com", "kin"):
+        height = sign * getattr(est, name)[:, up]
+        row[f"{name}_corr"], row[f"{name}_rms"] = dynamic_consistency(
+            height, vertical, est.mass_kg, fs, est.wrench_complete
+        )
+        row[f"{name}_flight"] = mid_flight_acceleration_error(height, fs, est.contact, GRAVITY)
+    diff = np.abs(est.com - est.kin)
+    row["max_diff_mm"] = float(np.nanmax(diff)) * 1000 if np.isfinite(diff).any() else None
+    row["complete_pct"] = 100 * float(np.mean(est.wrench_complete))
+    return row
+
+
+def _fmt(value, spec=".2f") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--method", default="complementary")
+    parser.add_argument("--mode", default="zero-phase")
+    parser.add_argument("--crossover", default="fixed")
+    args = parser.parse_args()
+    options = Options(method=args.method, mode=args.mode, crossover=args.crossover)
+    print(
+        "| trial | mass kg (source) | complete % | corr com / kin | RMS m/s² com / kin "
+        "| max abs(com-kin) mm | mid-flight % g com / kin |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for path in sorted(DATA.glob("*.c3d")):
+        try:
+            r = evaluate(path, options)
+        except ComfusionError as error:
+            print(f"| {path.name} | fails: {error.cause} | | | | | |")
+            continue
+        print(
+            f"| {r['trial']} | {_fmt(r['mass'], '.1f')} ({r['source']}) | "
+            f"{r['complete_pct']:.0f} | {_fmt(r['com_corr'])} / {_fmt(r['kin_corr'])} | "
+            f"{_fmt(r['com_rms'])} / {_fmt(r['kin_rms'])} | {_fmt(r['max_diff_mm'], '.1f')} | "
+            f"{_fmt(r['com_flight'], '.1f')} / {_fmt(r['kin_flight'], '.1f')} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
