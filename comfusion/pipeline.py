@@ -215,7 +215,7 @@ def _fill_nan(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if not missing.any():
         return x.copy(), missing
     if missing.all():
-        raise ComfusionError("no frame has a usable value")
+        raise ComfusionError("no frame has a usable value (the markers the CoM needs are missing)")
     filled = x.copy()
     t = np.arange(len(x))
     flat = filled.reshape(len(x), -1)
