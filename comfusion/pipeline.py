@@ -30,7 +30,7 @@ from .forceplates import (
 from .trial import Trial, read_trial
 from .wrench import (
     FLIGHT_THRESHOLD_N,
-    central_axis_projection,
+    central_axis_at_height,
     contact_mask,
     feet_off_plates,
     force_deficit,
@@ -489,7 +489,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     acc = signals.force / mass - gravity
     with np.errstate(invalid="ignore"):
         cp = np.where(
-            contact[:, None], central_axis_projection(kin, signals.force, signals.moment), kin
+            contact[:, None], central_axis_at_height(kin, signals.force, signals.moment, up), kin
         )
     cp = np.where(np.isfinite(cp), cp, kin)
 

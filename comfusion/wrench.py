@@ -13,6 +13,7 @@ import numpy as np
 
 __all__ = [
     "FLIGHT_THRESHOLD_N",
+    "central_axis_at_height",
     "central_axis_point",
     "central_axis_projection",
     "contact_mask",
@@ -42,6 +43,16 @@ def central_axis_projection(com: np.ndarray, force: np.ndarray, moment: np.ndarr
         direction = force / np.linalg.norm(force, axis=1, keepdims=True)
     along = np.einsum("ij,ij->i", com, direction)[:, None] * direction
     return central_axis_point(force, moment) + along
+
+
+def central_axis_at_height(com: np.ndarray, force: np.ndarray, moment: np.ndarray, up: np.ndarray):
+    """Point of the central axis at the height of ``com`` (n, 3) m along ``up``: the horizontal
+    CoM position the wrench tells, at the height kinematics tells. NaN where the force has no
+    vertical component (the axis is then horizontal or undefined)."""
+    point = central_axis_point(force, moment)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        along = ((com - point) @ up) / (force @ up)
+        return point + along[:, None] * force
 
 
 def contact_mask(force: np.ndarray, threshold_n: float = FLIGHT_THRESHOLD_N) -> np.ndarray:
