@@ -168,3 +168,75 @@ def report(results, output, title) -> None:
         f"{summary.output}",
         err=True,
     )
+
+
+_UNIT_SUFFIXES = ("_m_s", "_hz", "_kg", "_nm", "_s", "_m", "_n")
+_SIMULATE_NAMES = {"write_processing": "subject-data", "body_mass_kg": "mass"}
+
+
+def _simulate_params() -> list[click.Option]:
+    """One option per SimulationConfig field, read from the dataclass so that the CLI never
+    drifts from it: the name drops the unit suffix, the help states the unit; unset options
+    keep the config's (scenario) default."""
+    import dataclasses
+    import typing
+
+    from .simulate import SimulationConfig
+
+    hints = typing.get_type_hints(SimulationConfig)
+    params = []
+    for spec in dataclasses.fields(SimulationConfig):
+        name = _SIMULATE_NAMES.get(spec.name)
+        if name is None:
+            name = spec.name
+            for suffix in _UNIT_SUFFIXES:
+                if name.endswith(suffix):
+                    name = name[: -len(suffix)]
+                    break
+        flag = "--" + name.replace("_", "-")
+        unit = spec.metadata.get("unit")
+        text = spec.metadata.get("help", "") + (f" [{unit}]" if unit else "")
+        text += (
+            f" [default: {spec.default}]" if spec.default is not None else " [default: scenario]"
+        )
+        kinds = typing.get_args(hints[spec.name]) or (hints[spec.name],)
+        kind = next(k for k in kinds if k is not type(None))
+        if kind is bool:
+            params.append(
+                click.Option([f"{flag}/--no-{flag[2:]}", spec.name], default=None, help=text)
+            )
+        else:
+            params.append(click.Option([flag, spec.name], type=kind, default=None, help=text))
+    return params
+
+
+class _LazyOptionsCommand(click.Command):
+    """A command whose options are built when first needed, so that importing the CLI (and
+    ``comfusion --help``) does not import the simulator and numpy."""
+
+    def __init__(self, *args, params_factory, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._params_factory = params_factory
+        self._built = False
+
+    def get_params(self, ctx):
+        if not self._built:
+            self.params[:0] = self._params_factory()
+            self._built = True
+        return super().get_params(ctx)
+
+
+@main.command(cls=_LazyOptionsCommand, params_factory=_simulate_params)
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="OUT.c3d")
+@_handles_errors
+def simulate(output, **settings) -> None:
+    """Write a synthetic trial OUT.c3d with its ground truth (OUT.truth.csv, OUT.truth.json).
+
+    Scenarios: treadmill-walk, treadmill-run, overground-walk, standing. The same --seed gives
+    byte-identical files; unset options take the scenario's defaults.
+    """
+    from .simulate import SimulationConfig, simulate, write_simulation
+
+    config = SimulationConfig(**{k: v for k, v in settings.items() if v is not None})
+    written = write_simulation(simulate(config), output)
+    click.echo("comfusion: wrote " + ", ".join(str(p) for p in written), err=True)

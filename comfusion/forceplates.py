@@ -31,6 +31,7 @@ __all__ = [
     "plate_axes",
     "plate_wrench",
     "resample_to_points",
+    "saturated_samples",
     "total_wrench",
     "vertical_axis",
     "zero_plate",
@@ -394,3 +395,33 @@ def resample_to_points(
             f"the analog data cover {len(out)} point frames, the trial has {n_frames}"
         )
     return out[:n_frames]
+
+
+def saturated_samples(signals: np.ndarray, rate_hz: float) -> np.ndarray:
+    """(n,) bool: samples where some channel is clipped at an amplifier rail, or not finite.
+
+    Clipping shows as a run of identical values at the channel's extreme, far from its median,
+    reached steeply (the samples just before the run are more than 1 % of the channel's range
+    away) and lasting at least 5 samples and 5 ms. A slow peak sampled by a coarse converter
+    repeats values too, but approaches them gently, and an unloaded plate reading exactly zero
+    sits at its median.
+    """
+    flags = ~np.all(np.isfinite(signals), axis=1)
+    shortest = max(5, round(0.005 * rate_hz))
+    for channel in signals.T:
+        finite = channel[np.isfinite(channel)]
+        if finite.size < shortest:
+            continue
+        lo, hi, median = finite.min(), finite.max(), np.median(finite)
+        span = hi - lo
+        if span <= 0:
+            continue
+        for extreme in (lo, hi):
+            if abs(extreme - median) < 0.5 * span:
+                continue
+            for start, stop in _runs(channel == extreme):
+                before = channel[max(0, start - 3) : start]
+                steep = before.size > 0 and np.all(np.abs(before - extreme) > 0.01 * span)
+                if stop - start >= shortest and steep:
+                    flags[start:stop] = True
+    return flags
