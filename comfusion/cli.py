@@ -240,3 +240,57 @@ def simulate(output, **settings) -> None:
     config = SimulationConfig(**{k: v for k, v in settings.items() if v is not None})
     written = write_simulation(simulate(config), output)
     click.echo("comfusion: wrote " + ", ".join(str(p) for p in written), err=True)
+
+
+@main.command()
+@click.option(
+    "--scenario",
+    "scenarios",
+    multiple=True,
+    type=click.Choice(["treadmill-walk", "treadmill-run", "overground-walk", "standing"]),
+    help="Scenario to simulate (repeat; default: all four).",
+)
+@click.option("--seeds", type=int, default=3, show_default=True, help="Trials per scenario.")
+@click.option("--duration", type=float, default=20.0, show_default=True, help="Trial length, s.")
+@click.option(
+    "--method",
+    "methods",
+    multiple=True,
+    help="Variants to compare (repeat; default: every method and mode).",
+)
+@click.option("--jobs", type=int, default=None, help="Worker processes [default: CPU count].")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False), help="Also write JSON.")
+@click.option("--keep", type=click.Path(file_okay=False), help="Keep the simulated trials here.")
+@_handles_errors
+def validate(scenarios, seeds, duration, methods, jobs, json_path, keep) -> None:
+    """Compare the estimators on simulated trials with ground truth (RMSE, MAME, error bands).
+
+    Every trial goes through the same reader and pipeline as a lab's files. Prints per
+    scenario and method the RMSE and MAME per axis in mm (Masuya & Sugihara eq. 31-32), the
+    RMSE on wrench-complete frames, the error RMS below f2, between f2 and f1 and above f1, and
+    the mid-flight vertical-acceleration error for trials with flight.
+    """
+    import os
+    from pathlib import Path
+
+    from .validate import SCENARIOS, VARIANTS, format_validation, run_validation, scores_as_dict
+
+    chosen = VARIANTS
+    if methods:
+        unknown = [m for m in methods if m not in VARIANTS]
+        if unknown:
+            raise ComfusionError(f"unknown method {unknown[0]!r}; choose from {list(VARIANTS)}")
+        chosen = {m: VARIANTS[m] for m in methods}
+    if keep:
+        Path(keep).mkdir(parents=True, exist_ok=True)
+    scores = run_validation(
+        scenarios or SCENARIOS,
+        seeds=seeds,
+        duration_s=duration,
+        variants=chosen,
+        workdir=keep,
+        jobs=jobs or os.cpu_count() or 1,
+    )
+    click.echo(format_validation(scores))
+    if json_path:
+        Path(json_path).write_text(json.dumps(scores_as_dict(scores), indent=2) + "\n")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import functools
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -254,6 +254,75 @@ def _mass_from_wrench(
     return float(impulse / (GRAVITY * duration + velocity[-1] - velocity[0]))
 
 
+def _force_offset_from_impulse(
+    signals: PlateSignals,
+    kin: np.ndarray,
+    complete: np.ndarray,
+    mass: float,
+    fs: float,
+    min_s: float = 3.0,
+) -> tuple[np.ndarray, float] | None:
+    """Constant offset (3,) N of the total force, from the impulse-momentum balance over the
+    longest complete window: mean(F) = m (g up + (v_end - v_start) / T) + offset.
+
+    For plates that are never unloaded (treadmills, standing) zeroing cannot see the offset; this
+    balance can, using only the kinematic CoM's velocity at the window's two ends (its bias and
+    its noise average out). With a kinematic velocity error of a few cm/s, T >= 3 s bounds the
+    estimate's error to about 1 N. Returns (offset, T) or None without such a window.
+    """
+    up = signals.up.unit
+    usable = complete & signals.valid & np.all(np.isfinite(kin), axis=1)
+    padded = np.concatenate([[False], usable, [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    runs = list(zip(edges[0::2], edges[1::2], strict=True))
+    if not runs:
+        return None
+    start, stop = max(runs, key=lambda r: r[1] - r[0])
+    margin = round(0.05 * fs)
+    start, stop = start + margin, stop - margin
+    duration = (stop - start - 1) / fs
+    if duration < min_s:
+        return None
+    velocity = np.gradient(_lowpass(kin, fs), 1 / fs, axis=0)
+    mean_force = np.trapezoid(signals.force[start:stop], dx=1 / fs, axis=0) / duration
+    expected = mass * (GRAVITY * up + (velocity[stop - 1] - velocity[start]) / duration)
+    return mean_force - expected, duration
+
+
+def _remove_force_offset(signals, kin, complete, mass, fs, mass_source):
+    """Subtract the impulse-momentum force offset (applied at the CoP, so the moment changes
+    consistently). The vertical part is kept when the mass itself came from that balance (it
+    is then zero by construction) — and a vertical offset above 5 % of the body weight is more
+    likely a wrong mass than a plate offset: it is reported, not removed."""
+    found = _force_offset_from_impulse(signals, kin, complete, mass, fs)
+    if found is None:
+        return signals, None
+    offset, duration = found
+    up = signals.up.unit
+    vertical = offset @ up
+    note = ""
+    if mass_source == "trial vertical impulse" or abs(vertical) > 0.05 * mass * GRAVITY:
+        if abs(vertical) > 0.05 * mass * GRAVITY:
+            note = (
+                f"; the vertical balance is off by {vertical:.0f} N "
+                f"({100 * vertical / (mass * GRAVITY):.0f} % of body weight): check the body mass"
+            )
+        offset = offset - vertical * up
+    cop = signals.cop.copy()
+    missing = ~np.all(np.isfinite(cop), axis=1)
+    if missing.all():
+        return signals, None
+    cop[missing] = np.nanmean(cop[~missing], axis=0)
+    corrected = replace(
+        signals, force=signals.force - offset, moment=signals.moment - np.cross(cop, offset)
+    )
+    text = ", ".join(f"{v:+.1f}" for v in offset)
+    return corrected, (
+        f"plates never unloaded: total force offset ({text}) N estimated from the "
+        f"impulse-momentum balance over {duration:.1f} s and removed{note}"
+    )
+
+
 @functools.lru_cache(maxsize=16)
 def _mass_from_static(path: str, zero: str) -> float:
     """Mean vertical reaction over the loaded part of a standing trial, divided by g."""
@@ -458,7 +527,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     off_plates = (
         feet_off_plates(feet, list(signals.plate_corners), up, fs) if feet else np.zeros(n, bool)
     )
-    complete = signals.valid & ~off_plates & np.all(np.isfinite(kin), axis=1)
+    complete = signals.valid & ~off_plates
     # The mass (when no other source has it) and the wrench-complete mask depend on each other:
     # a foot off the plates that the markers missed shows as missing vertical force, which needs
     # the mass to see. Two rounds settle it.
@@ -485,6 +554,11 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
             "0.3 s; give --mass KG or --static FILE"
         )
     complete = candidate
+    never_zeroed = options.zero == "auto" and any("never unloaded" in z for z in signals.zeroing)
+    if never_zeroed:
+        signals, offset_note = _remove_force_offset(signals, kin, complete, mass, fs, source)
+        if offset_note:
+            notes.append(offset_note)
     gravity = GRAVITY * up
     acc = signals.force / mass - gravity
     with np.errstate(invalid="ignore"):
@@ -499,20 +573,22 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         kin_filled, kin_missing = _fill_nan(kin)
         # Where the wrench is not the body's, hand the estimator signals consistent with kin so
         # that nothing of the bad wrench is integrated; the output there is kin itself.
-        acc_in = np.where(complete[:, None], acc, _second_difference(kin_filled, fs))
-        cp_in = np.where(complete[:, None] & np.isfinite(cp), cp, kin_filled)
+        # frames where the wrench is the body's and kin exists (it anchors the fusion)
+        usable = complete & ~kin_missing
+        acc_in = np.where(usable[:, None], acc, _second_difference(kin_filled, fs))
+        cp_in = np.where(usable[:, None] & np.isfinite(cp), cp, kin_filled)
         acc_in = np.where(np.isfinite(acc_in), acc_in, 0.0)
         fused, components = _fuse(
-            options.method, options, kin_filled, kin, acc_in, cp_in, signals, contact, complete, fs
+            options.method, options, kin_filled, kin, acc_in, cp_in, signals, contact, usable, fs
         )
-        weight = _handover_weight(complete, fs, options.mode == "causal")[:, None]
+        weight = _handover_weight(usable, fs, options.mode == "causal")[:, None]
         com = kin_filled + weight * (fused - kin_filled)
         com[kin_missing] = np.nan
         if components is not None:
             components = {
                 k: np.where(kin_missing[:, None], np.nan, v) for k, v in components.items()
             }
-        if not complete.any():
+        if not usable.any():
             notes.append("the wrench is never complete: the estimate is the kinematic CoM")
     if not options.components:
         components = None

@@ -19,8 +19,12 @@ __all__ = [
     "band_rms",
     "dynamic_consistency",
     "flight_phases",
+    "format_validation",
     "mid_flight_acceleration_error",
+    "run_case",
+    "run_validation",
     "score_method",
+    "scores_as_dict",
 ]
 
 BANDS = ("below_f2", "f2_to_f1", "above_f1")
@@ -36,6 +40,7 @@ class MethodScore:
     band_rms_mm: dict[str, np.ndarray] = field(default_factory=dict)  # band -> (3,)
     flight_acc_error_pct_g: float | None = None
     n_trials: int = 0
+    complete_rmse_mm: np.ndarray | None = None  # (3,) RMSE on wrench-complete frames only
 
 
 def band_rms(error: np.ndarray, fs: float, f1: float, f2: float) -> dict[str, np.ndarray]:
@@ -50,11 +55,9 @@ def band_rms(error: np.ndarray, fs: float, f1: float, f2: float) -> dict[str, np
         return {band: np.full(3, np.nan) for band in BANDS}
     spectrum = np.fft.rfft(e, axis=0)
     freqs = np.fft.rfftfreq(n, 1 / fs)
-    power = np.abs(spectrum) ** 2
-    power[1:-1] *= 2 if n % 2 == 0 else 1
-    if n % 2 == 1:
-        power[1:] *= 2
-    power /= n**2
+    power = np.abs(spectrum) ** 2 / n**2
+    # one-sided spectrum: every bin but DC (and Nyquist for even n) stands for two
+    power[1 : n // 2 + (n % 2)] *= 2
     masks = {
         "below_f2": freqs < f2,
         "f2_to_f1": (freqs >= f2) & (freqs < f1),
@@ -87,8 +90,8 @@ def mid_flight_acceleration_error(
     errors = []
     for start, stop in flight_phases(contact):
         length = stop - start
-        a = start + int(round(0.2 * length))
-        b = stop - int(round(0.2 * length))
+        a = start + round(0.2 * length)
+        b = stop - round(0.2 * length)
         if b - a < 3:
             continue
         t = np.arange(a, b) / fs
@@ -168,3 +171,160 @@ def score_method(
         flight_acc_error_pct_g=float(np.mean(flights)) if flights else None,
         n_trials=len(errors),
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# method comparison on simulated trials (``comfusion validate``)
+# ----------------------------------------------------------------------------------------------
+
+SCENARIOS = ("treadmill-walk", "treadmill-run", "overground-walk", "standing")
+VARIANTS = {
+    "kinematic": {"method": "kinematic"},
+    "complementary": {"method": "complementary", "mode": "zero-phase"},
+    "complementary-causal": {"method": "complementary", "mode": "causal"},
+    "kalman": {"method": "kalman", "mode": "zero-phase"},
+    "masuya": {"method": "masuya", "mode": "zero-phase"},
+}
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """Errors of every method on one simulated trial (m), and its flight-phase numbers."""
+
+    scenario: str
+    seed: int
+    fs: float
+    errors: dict[str, np.ndarray]  # variant -> (n, 3) estimate - truth, m
+    flight_errors: dict[str, float | None]  # variant -> mid-flight |a + g| / g, %
+    complete_errors: dict[str, np.ndarray]  # variant -> errors on wrench-complete frames only
+
+
+def run_case(
+    scenario: str, seed: int, duration_s: float, workdir: str, variants: dict
+) -> CaseResult:
+    """Simulate one trial, write it as C3D, run every variant through the normal reader and
+    pipeline, and compare with the truth."""
+    import warnings
+    from pathlib import Path
+
+    from .errors import DataWarning
+    from .pipeline import GRAVITY, Options, estimate
+    from .simulate import SimulationConfig, simulate, write_simulation
+
+    path = Path(workdir) / f"{scenario}_seed{seed}.c3d"
+    config = SimulationConfig(scenario=scenario, seed=seed, duration_s=duration_s)
+    write_simulation(simulate(config), path)
+    truth = np.loadtxt(path.with_suffix(".truth.csv"), delimiter=",", skiprows=1, usecols=(1, 2, 3))
+    errors, flights, complete_errors = {}, {}, {}
+    fs = 0.0
+    for name, settings in variants.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DataWarning)
+            result = estimate(path, Options(**settings))
+        fs = result.point_rate_hz
+        error = result.com - truth[: result.n_frames]
+        errors[name] = error
+        complete_errors[name] = np.where(result.wrench_complete[:, None], error, np.nan)
+        up = "xyz".index(result.vertical_axis[1])
+        sign = -1.0 if result.vertical_axis[0] == "-" else 1.0
+        # flight: no contact AND the wrench complete (off the plates is not flight)
+        grounded = result.contact | ~result.wrench_complete
+        flights[name] = mid_flight_acceleration_error(
+            sign * result.com[:, up], fs, grounded, GRAVITY
+        )
+    return CaseResult(scenario, seed, fs, errors, flights, complete_errors)
+
+
+def run_validation(
+    scenarios=SCENARIOS,
+    seeds: int = 3,
+    duration_s: float = 20.0,
+    variants: dict | None = None,
+    workdir: str | None = None,
+    jobs: int = 1,
+    f1: float = 4.0,
+    f2: float = 0.4,
+) -> dict[str, dict[str, MethodScore]]:
+    """Scores per scenario and variant over ``seeds`` simulated trials each (seeds 1..N)."""
+    import concurrent.futures as futures
+    import tempfile
+
+    variants = variants or VARIANTS
+    with tempfile.TemporaryDirectory(prefix="comfusion-validate-") as scratch:
+        folder = workdir or scratch
+        cases = [(s, seed) for s in scenarios for seed in range(1, seeds + 1)]
+        if jobs > 1:
+            with futures.ProcessPoolExecutor(jobs) as pool:
+                runs = list(
+                    pool.map(
+                        run_case,
+                        [c[0] for c in cases],
+                        [c[1] for c in cases],
+                        [duration_s] * len(cases),
+                        [folder] * len(cases),
+                        [variants] * len(cases),
+                    )
+                )
+        else:
+            runs = [run_case(s, seed, duration_s, folder, variants) for s, seed in cases]
+    scores: dict[str, dict[str, MethodScore]] = {}
+    for scenario in scenarios:
+        mine = [r for r in runs if r.scenario == scenario]
+        scores[scenario] = {}
+        for name in variants:
+            score = score_method(
+                name,
+                [r.errors[name] for r in mine],
+                mine[0].fs,
+                f1,
+                f2,
+                [r.flight_errors[name] for r in mine],
+            )
+            score.complete_rmse_mm = 1000 * rmse([r.complete_errors[name] for r in mine])
+            scores[scenario][name] = score
+    return scores
+
+
+def format_validation(scores: dict[str, dict[str, MethodScore]]) -> str:
+    """Markdown tables: RMSE and MAME per axis (mm), band RMS (mm), mid-flight error (% g)."""
+    lines = []
+    for scenario, by_method in scores.items():
+        any_score = next(iter(by_method.values()))
+        lines.append(f"### {scenario} ({any_score.n_trials} seeds)")
+        lines.append("")
+        lines.append(
+            "| method | RMSE x y z (mm) | MAME x y z (mm) | RMSE complete frames x y z | "
+            "< f2 | f2-f1 | > f1 (band RMS x y z, mm) | mid-flight % g |"
+        )
+        lines.append("|---|---|---|---|---|---|---|---|")
+        for name, s in by_method.items():
+
+            def triple(v):
+                return " ".join("-" if not np.isfinite(x) else f"{x:.1f}" for x in v)
+
+            flight = "-" if s.flight_acc_error_pct_g is None else f"{s.flight_acc_error_pct_g:.1f}"
+            lines.append(
+                f"| {name} | {triple(s.rmse_mm)} | {triple(s.mame_mm)} | "
+                f"{triple(s.complete_rmse_mm)} | "
+                + " | ".join(triple(s.band_rms_mm[b]) for b in BANDS)
+                + f" | {flight} |"
+            )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def scores_as_dict(scores: dict[str, dict[str, MethodScore]]) -> dict:
+    """JSON-ready form of :func:`run_validation`'s result."""
+    out: dict = {}
+    for scenario, by_method in scores.items():
+        out[scenario] = {}
+        for name, s in by_method.items():
+            out[scenario][name] = {
+                "n_trials": s.n_trials,
+                "rmse_mm": s.rmse_mm.round(3).tolist(),
+                "mame_mm": s.mame_mm.round(3).tolist(),
+                "complete_rmse_mm": np.round(s.complete_rmse_mm, 3).tolist(),
+                "band_rms_mm": {b: v.round(3).tolist() for b, v in s.band_rms_mm.items()},
+                "mid_flight_error_pct_g": s.flight_acc_error_pct_g,
+            }
+    return out

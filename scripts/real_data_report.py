@@ -47,7 +47,8 @@ def evaluate(path: Path, options: Options) -> dict:
         row[f"{name}_corr"], row[f"{name}_rms"] = dynamic_consistency(
             height, vertical, est.mass_kg, fs, est.wrench_complete
         )
-        row[f"{name}_flight"] = mid_flight_acceleration_error(height, fs, est.contact, GRAVITY)
+        grounded = est.contact | ~est.wrench_complete  # off the plates is not flight
+        row[f"{name}_flight"] = mid_flight_acceleration_error(height, fs, grounded, GRAVITY)
     diff = np.abs(est.com - est.kin)
     row["max_diff_mm"] = float(np.nanmax(diff)) * 1000 if np.isfinite(diff).any() else None
     row["complete_pct"] = 100 * float(np.mean(est.wrench_complete))
