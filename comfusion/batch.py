@@ -249,6 +249,7 @@ def run_tasks(
     jobs: int,
     on_result: Callable[[TaskResult], None],
     dask_address: str | None = None,
+    worker: Callable[[Task], TaskResult] | None = None,
 ) -> None:
     """Run ``process_task`` over ``tasks`` and report each result through ``on_result`` (in the
     parent, in completion order).
@@ -257,24 +258,26 @@ def run_tasks(
     a worker that dies (a segmentation fault in a C library, killed by the OS) breaks the pool;
     the trials that were in flight are then rerun one at a time in fresh single-worker pools, so
     that exactly the trial that kills its worker is reported as failed, and the rest go on.
+    ``worker`` replaces :func:`process_task` (a module-level function, for tests and tools).
     """
+    worker = worker or process_task
     if dask_address:
-        _run_on_dask(tasks, dask_address, on_result)
+        _run_on_dask(tasks, dask_address, on_result, worker)
     elif len(tasks) == 1:
-        on_result(process_task(tasks[0]))
+        on_result(worker(tasks[0]))
     else:
-        _run_in_pool(tasks, max(1, jobs), on_result)
+        _run_in_pool(tasks, max(1, jobs), on_result, worker)
 
 
-def _run_alone(task: Task, context) -> TaskResult:
+def _run_alone(task: Task, context, worker) -> TaskResult:
     with futures.ProcessPoolExecutor(1, mp_context=context) as pool:
         try:
-            return pool.submit(process_task, task).result()
+            return pool.submit(worker, task).result()
         except futures.process.BrokenProcessPool as error:
             return _crashed(task, str(error) or "crashed")
 
 
-def _run_in_pool(tasks: list[Task], jobs: int, on_result) -> None:
+def _run_in_pool(tasks: list[Task], jobs: int, on_result, worker) -> None:
     import collections
     import multiprocessing
 
@@ -287,7 +290,7 @@ def _run_in_pool(tasks: list[Task], jobs: int, on_result) -> None:
             while (queue or in_flight) and not suspects:
                 while queue and len(in_flight) < jobs:
                     task = queue.popleft()
-                    in_flight[pool.submit(process_task, task)] = task
+                    in_flight[pool.submit(worker, task)] = task
                 done, _ = futures.wait(in_flight, return_when=futures.FIRST_COMPLETED)
                 for future in done:
                     task = in_flight.pop(future)
@@ -297,10 +300,10 @@ def _run_in_pool(tasks: list[Task], jobs: int, on_result) -> None:
                         suspects.append(task)
             suspects.extend(in_flight.values())
         for task in suspects:  # alone, so that a crash is pinned on the trial that caused it
-            on_result(_run_alone(task, context))
+            on_result(_run_alone(task, context, worker))
 
 
-def _run_on_dask(tasks: list[Task], address: str, on_result) -> None:
+def _run_on_dask(tasks: list[Task], address: str, on_result, worker) -> None:
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -312,7 +315,7 @@ def _run_on_dask(tasks: list[Task], address: str, on_result) -> None:
     except OSError as error:
         raise ComfusionError(f"cannot reach the Dask scheduler at {address}: {error}") from None
     with client:
-        submitted = {client.submit(process_task, task, pure=False): task for task in tasks}
+        submitted = {client.submit(worker, task, pure=False): task for task in tasks}
         for future in as_completed(submitted):
             task = submitted[future]
             try:
