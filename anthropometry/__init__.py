@@ -1,4 +1,4 @@
-"""Data package: anthropometric tables and marker-set definitions, installed as ``comfusion.anthropometry``.
+"""Data package: anthropometric tables and marker sets, installed as ``comfusion.anthropometry``.
 
 Only data lives here; ``comfusion.tables`` and ``comfusion.markersets`` read it.
 """

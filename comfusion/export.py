@@ -31,10 +31,30 @@ __all__ = [
     "write_hdf5",
 ]
 
-CSV_COLUMNS = (
-    "frame,time,com_x,com_y,com_z,kin_x,kin_y,kin_z,cp_x,cp_y,cp_z,acc_x,acc_y,acc_z,"
-    "grf_x,grf_y,grf_z,cop_x,cop_y,cop_z,contact,wrench_complete"
-).split(",")
+CSV_COLUMNS = [
+    "frame",
+    "time",
+    "com_x",
+    "com_y",
+    "com_z",
+    "kin_x",
+    "kin_y",
+    "kin_z",
+    "cp_x",
+    "cp_y",
+    "cp_z",
+    "acc_x",
+    "acc_y",
+    "acc_z",
+    "grf_x",
+    "grf_y",
+    "grf_z",
+    "cop_x",
+    "cop_y",
+    "cop_z",
+    "contact",
+    "wrench_complete",
+]
 # Decimals per quantity: 1 µm for positions, 1e-5 m/s² for accelerations, 1 mN for forces.
 _DECIMALS = {"com": 6, "kin": 6, "cp": 6, "cop": 6, "acc": 5, "grf": 3, "part": 6}
 

@@ -66,7 +66,7 @@ def test_mutated_files_never_take_the_batch_down(tmp_path):
     records = [json.loads(line) for line in log.read_text().splitlines()]
     assert len(records) == CASES + 1, "every trial is reported exactly once"
     by_file = {Path(r["file"]).name: r for r in records}
-    assert by_file["good.c3d"]["status"] == "done"
+    assert by_file["good.c3d"]["status"] == "done", by_file["good.c3d"]
     for name, record in by_file.items():
         assert record["status"] in ("done", "failed"), record
         if record["status"] == "failed":
