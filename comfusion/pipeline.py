@@ -496,29 +496,26 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     )
     notes += list(body.notes)
     kin = body.com
-    nan3 = np.full((n, 3), np.nan)
     if signals is None:  # kinematics only, and the file has no plates
         mass, source, mass_notes = resolve_mass(options, trial, None)
-        return Estimate(
-            path=trial.path,
-            frame=trial.frame_numbers,
-            time=trial.time_s,
-            com=kin.copy(),
-            kin=kin,
-            cp=kin.copy(),
-            acc=nan3,
-            grf=nan3,
-            cop=nan3,
-            contact=np.zeros(n, dtype=bool),
-            wrench_complete=np.zeros(n, dtype=bool),
-            mass_kg=mass,
-            mass_source=source,
-            options=options,
-            markerset=body.markerset,
-            point_rate_hz=fs,
-            analog_rate_hz=trial.analog_rate_hz,
-            vertical_axis="+z",
-            notes=tuple(notes + mass_notes),
+        nan3 = np.full((n, 3), np.nan)
+        no = np.zeros(n, dtype=bool)
+        return _estimate(
+            trial,
+            options,
+            body,
+            kin.copy(),
+            kin.copy(),
+            nan3,
+            nan3,
+            nan3,
+            no,
+            no,
+            mass,
+            source,
+            "+z",
+            None,
+            notes + mass_notes,
         )
     notes += list(signals.zeroing)
     up = signals.up.unit
@@ -592,25 +589,61 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
             notes.append("the wrench is never complete: the estimate is the kinematic CoM")
     if not options.components:
         components = None
+    return _estimate(
+        trial,
+        options,
+        body,
+        com,
+        cp,
+        acc,
+        signals.force,
+        signals.cop,
+        contact,
+        complete,
+        mass,
+        source,
+        signals.up.label,
+        components,
+        notes,
+    )
+
+
+def _estimate(
+    trial,
+    options,
+    body,
+    com,
+    cp,
+    acc,
+    grf,
+    cop,
+    contact,
+    complete,
+    mass,
+    source,
+    axis,
+    components,
+    notes,
+) -> Estimate:
     return Estimate(
         path=trial.path,
         frame=trial.frame_numbers,
         time=trial.time_s,
         com=com,
-        kin=kin,
+        kin=body.com,
         cp=cp,
         acc=acc,
-        grf=signals.force,
-        cop=signals.cop,
+        grf=grf,
+        cop=cop,
         contact=contact,
         wrench_complete=complete,
         mass_kg=mass,
         mass_source=source,
         options=options,
         markerset=body.markerset,
-        point_rate_hz=fs,
+        point_rate_hz=trial.point_rate_hz,
         analog_rate_hz=trial.analog_rate_hz,
-        vertical_axis=signals.up.label,
+        vertical_axis=axis,
         components=components,
         notes=tuple(notes),
     )
