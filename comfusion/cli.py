@@ -124,7 +124,11 @@ def tables(name: str, sex: str, as_json: bool) -> None:
 @click.option("--f1", type=float, default=4.0, show_default=True, help="Upper crossover, Hz.")
 @click.option("--f2", type=float, default=0.4, show_default=True, help="Lower crossover, Hz.")
 @click.option(
-    "--crossover", type=click.Choice(["fixed", "auto"]), default="fixed", show_default=True
+    "--crossover",
+    type=click.Choice(["fixed", "auto"]),
+    default=None,
+    help="auto: crossovers chosen from the trial's error spectra [default: auto in zero-phase "
+    "mode, fixed (the paper's filter) in causal mode].",
 )
 @click.option("--flight-threshold", type=float, default=100.0, show_default=True, help="N.")
 @click.option(

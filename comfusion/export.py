@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import sys
 import tempfile
@@ -143,6 +144,14 @@ def provenance(estimate: Estimate, fingerprint: str | None = None) -> dict:
         "crossover": options.crossover,
         "f1_hz": options.f1_hz,
         "f2_hz": options.f2_hz,
+        "crossovers_hz": (
+            None
+            if estimate.crossovers_hz is None
+            else {
+                axis: [None if not np.isfinite(v) else round(float(v), 4) for v in row]
+                for axis, row in zip("xyz", estimate.crossovers_hz, strict=True)
+            }
+        ),
         "flight_threshold_n": options.flight_threshold_n,
         "zero": options.zero,
         "point_rate_hz": estimate.point_rate_hz,
@@ -154,8 +163,6 @@ def provenance(estimate: Estimate, fingerprint: str | None = None) -> dict:
 
 
 def _write_sidecar(output: Path, record: dict) -> None:
-    import json
-
     sidecar = output.with_name(output.name + ".json")
     with atomic_path(sidecar) as temporary:
         temporary.write_text(json.dumps(record, indent=2, default=str, allow_nan=False) + "\n")
@@ -195,7 +202,7 @@ def _hdf5_group(handle, estimate: Estimate, record: dict, name: str) -> None:
         elif isinstance(value, (list, tuple)):
             value = "\n".join(str(v) for v in value)
         elif isinstance(value, dict):
-            value = str(value)
+            value = json.dumps(value)
         group.attrs[key] = value
     group.attrs["units"] = "frame 1; time s; com kin cp cop m; acc m/s^2; grf N"
 

@@ -68,7 +68,7 @@ class Options:
     mode: str = "zero-phase"
     f1_hz: float = 4.0
     f2_hz: float = 0.4
-    crossover: str = "fixed"
+    crossover: str | None = None  # None: "auto" in zero-phase mode, "fixed" (the paper's) causal
     flight_threshold_n: float = FLIGHT_THRESHOLD_N
     mass_kg: float | None = None
     static: str | None = None
@@ -85,6 +85,10 @@ class Options:
             raise ComfusionError(f"unknown method {self.method!r} (choose from {METHODS})")
         if self.mode not in MODES:
             raise ComfusionError(f"unknown mode {self.mode!r} (choose from {MODES})")
+        if self.crossover is None:
+            object.__setattr__(self, "crossover", "auto" if self.mode == "zero-phase" else "fixed")
+        if self.crossover not in ("fixed", "auto"):
+            raise ComfusionError(f"unknown crossover {self.crossover!r} (choose fixed or auto)")
         if self.mass_kg is not None and not (0 < self.mass_kg < 500):
             raise ComfusionError(f"--mass {self.mass_kg:g} kg is not a body mass")
         if self.flight_threshold_n <= 0:
@@ -128,6 +132,7 @@ class Estimate:
     vertical_axis: str
     components: dict[str, np.ndarray] | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    crossovers_hz: np.ndarray | None = None  # (3, 2) per lab axis: f1, f2 actually used
 
     @property
     def n_frames(self) -> int:
@@ -450,8 +455,27 @@ def _second_difference(x: np.ndarray, fs: float) -> np.ndarray:
 
 
 def _fuse(method, options, kin, kin_raw, acc, cp, signals, contact, complete, fs):
-    """Run the chosen estimator on gap-filled inputs; returns (com, components or None)."""
+    """Run the chosen estimator on gap-filled inputs.
+
+    Returns (com, components or None, crossovers (3, 2) Hz or None, notes)."""
     if method == "complementary":
+        if options.crossover == "auto":
+            from .spectral import fuse_auto
+
+            auto = fuse_auto(
+                kin,
+                acc,
+                cp,
+                fs,
+                complete,
+                signals.up.unit,
+                mode=options.mode,
+                f1=options.f1_hz,
+                f2=options.f2_hz,
+                contact=contact,
+            )
+            parts = {"kin_part": auto.kin_part, "acc_part": auto.acc_part, "cp_part": auto.cp_part}
+            return auto.com, parts, _lab_axes_crossovers(auto, signals.up.unit), list(auto.notes)
         from .filters import fuse_causal, fuse_zero_phase
 
         fuse = fuse_causal if options.mode == "causal" else fuse_zero_phase
@@ -461,7 +485,8 @@ def _fuse(method, options, kin, kin_raw, acc, cp, signals, contact, complete, fs
             "acc_part": result.acc_part,
             "cp_part": result.cp_part,
         }
-        return result.com, parts
+        fixed = np.tile([options.f1_hz, options.f2_hz], (3, 1))
+        return result.com, parts, fixed, []
     from .kalman import classical_kalman, masuya_kalman
 
     smooth = options.mode == "zero-phase"
@@ -472,7 +497,18 @@ def _fuse(method, options, kin, kin_raw, acc, cp, signals, contact, complete, fs
         result = masuya_kalman(
             kin, acc, signals.force, signals.moment, fs, contact, complete, smooth=smooth
         )
-    return result.com, None
+    return result.com, None, None, []
+
+
+def _lab_axes_crossovers(auto, up: np.ndarray) -> np.ndarray:
+    """The auto fusion's crossovers (given per fusion axis h1, h2, up) per lab axis x, y, z."""
+    out = np.full((3, 2), np.nan)
+    for k, name in enumerate(auto.axes):
+        if name in ("x", "y", "z"):
+            out["xyz".index(name)] = auto.crossovers_hz[k]
+    if np.isnan(out).all():  # axes not named after lab axes: the up axis is the last
+        out[int(np.argmax(np.abs(up)))] = auto.crossovers_hz[2]
+    return out
 
 
 def estimate_trial(trial: Trial, options: Options) -> Estimate:
@@ -504,18 +540,17 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
             trial,
             options,
             body,
-            kin.copy(),
-            kin.copy(),
-            nan3,
-            nan3,
-            nan3,
-            no,
-            no,
-            mass,
-            source,
-            "+z",
-            None,
-            notes + mass_notes,
+            com=kin.copy(),
+            cp=kin.copy(),
+            acc=nan3,
+            grf=nan3,
+            cop=nan3,
+            contact=no,
+            wrench_complete=no,
+            mass_kg=mass,
+            mass_source=source,
+            vertical_axis="+z",
+            notes=tuple(notes + mass_notes),
         )
     notes += list(signals.zeroing)
     up = signals.up.unit
@@ -564,6 +599,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         )
     cp = np.where(np.isfinite(cp), cp, kin)
 
+    crossovers = None
     if options.method == "kinematic":
         com, components = kin.copy(), None
     else:
@@ -575,9 +611,10 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         acc_in = np.where(usable[:, None], acc, _second_difference(kin_filled, fs))
         cp_in = np.where(usable[:, None] & np.isfinite(cp), cp, kin_filled)
         acc_in = np.where(np.isfinite(acc_in), acc_in, 0.0)
-        fused, components = _fuse(
+        fused, components, crossovers, fuse_notes = _fuse(
             options.method, options, kin_filled, kin, acc_in, cp_in, signals, contact, usable, fs
         )
+        notes += fuse_notes
         weight = _handover_weight(usable, fs, options.mode == "causal")[:, None]
         com = kin_filled + weight * (fused - kin_filled)
         com[kin_missing] = np.nan
@@ -593,59 +630,34 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         trial,
         options,
         body,
-        com,
-        cp,
-        acc,
-        signals.force,
-        signals.cop,
-        contact,
-        complete,
-        mass,
-        source,
-        signals.up.label,
-        components,
-        notes,
-    )
-
-
-def _estimate(
-    trial,
-    options,
-    body,
-    com,
-    cp,
-    acc,
-    grf,
-    cop,
-    contact,
-    complete,
-    mass,
-    source,
-    axis,
-    components,
-    notes,
-) -> Estimate:
-    return Estimate(
-        path=trial.path,
-        frame=trial.frame_numbers,
-        time=trial.time_s,
         com=com,
-        kin=body.com,
         cp=cp,
         acc=acc,
-        grf=grf,
-        cop=cop,
+        grf=signals.force,
+        cop=signals.cop,
         contact=contact,
         wrench_complete=complete,
         mass_kg=mass,
         mass_source=source,
+        vertical_axis=signals.up.label,
+        components=components,
+        notes=tuple(notes),
+        crossovers_hz=crossovers,
+    )
+
+
+def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
+    """An Estimate with the fields every branch shares filled in."""
+    return Estimate(
+        path=trial.path,
+        frame=trial.frame_numbers,
+        time=trial.time_s,
+        kin=body.com,
         options=options,
         markerset=body.markerset,
         point_rate_hz=trial.point_rate_hz,
         analog_rate_hz=trial.analog_rate_hz,
-        vertical_axis=axis,
-        components=components,
-        notes=tuple(notes),
+        **fields,
     )
 
 

@@ -180,8 +180,9 @@ def score_method(
 SCENARIOS = ("treadmill-walk", "treadmill-run", "overground-walk", "standing")
 VARIANTS = {
     "kinematic": {"method": "kinematic"},
-    "complementary": {"method": "complementary", "mode": "zero-phase"},
-    "complementary-causal": {"method": "complementary", "mode": "causal"},
+    "complementary": {"method": "complementary", "mode": "zero-phase", "crossover": "fixed"},
+    "complementary-auto": {"method": "complementary", "mode": "zero-phase", "crossover": "auto"},
+    "complementary-causal": {"method": "complementary", "mode": "causal", "crossover": "fixed"},
     "kalman": {"method": "kalman", "mode": "zero-phase"},
     "masuya": {"method": "masuya", "mode": "zero-phase"},
 }
