@@ -14,7 +14,9 @@ axis 0, shape (n, 3)):
 ``smooth=True`` adds a Rauch-Tung-Striebel pass (the zero-phase mode for files); ``smooth=False``
 is the causal filter. Frames where a measurement is unavailable (NaN kin; no contact for ``cp`` and
 ``tau``; an incomplete wrench for ``acc``, ``cp`` and ``tau``) contribute nothing on that frame.
-Noise settings default to values derived from the trial itself (:func:`estimate_noise`).
+Noise settings default to values derived from the trial itself (:func:`estimate_noise`): each
+signal's error level as measured by its disagreement with the plate signals in the bands where
+those are trusted, so that both filters weigh kin against the plates instead of following it.
 
 :func:`mame` and :func:`rmse` are Masuya & Sugihara's error metrics (eq. 31-32).
 """
@@ -33,6 +35,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 from comfusion.errors import ComfusionError, DataWarning
+from comfusion.filters import fuse_zero_phase
+from comfusion.wrench import central_axis_at_height
 
 __all__ = [
     "KalmanNoise",
@@ -77,18 +81,27 @@ class KalmanNoise:
     """
 
     kin_var: tuple[float, float, float]
-    """White-noise variance of the geometric CoM ``kin`` per sample (m²)."""
+    """Variance per sample of the geometric CoM ``kin``'s error (m²): its whole error level,
+    a constant bias included, as the white-noise model must carry it."""
     acc_var: tuple[float, float, float]
-    """White-noise variance of the plate acceleration ``acc`` per sample ((m/s²)²)."""
+    """White-noise variance of the plate acceleration ``acc`` per sample ((m/s²)²): its
+    high-frequency noise floor (the classical filter's acc measurement)."""
     cp_var: tuple[float, float, float]
     """Error variance of the central-axis projection ``cp`` per sample (m²); classical filter."""
     moment_var: tuple[float, float, float]
-    """Error variance of the moment equation ``-[f x] p = tau`` per sample ((N·m)²); Masuya."""
+    """Variance per sample of the white noise that matches the error of the moment equation
+    ``-[f x] p = tau`` below f2 ((N·m)²); Masuya's filter."""
     motion_acc_var: tuple[float, float, float]
     """Variance of the true CoM acceleration over the trial ((m/s²)²)."""
     motion_time: tuple[float, float, float]
     """Correlation time of the CoM acceleration, sigma_acc / sigma_jerk (s); also sets the
     window of Masuya's kin velocity."""
+    kin_velocity_var: tuple[float, float, float] = (math.nan,) * 3
+    """Error variance per sample of Masuya's kin velocity with the centred window ((m/s)²);
+    NaN: ``kin_var * sum(h²)``, h the Savitzky-Golay weights (kin's error taken as white)."""
+    input_var: tuple[float, float, float] = (math.nan,) * 3
+    """Variance per sample of the white noise that matches the error of ``acc`` below f2
+    ((m/s²)²): the input noise of Masuya's time update (its process noise); NaN: ``acc_var``."""
 
     def __post_init__(self) -> None:
         for spec in fields(self):
@@ -167,95 +180,156 @@ def estimate_noise(
     fs: float,
     contact: ArrayLike,
     wrench_complete: ArrayLike,
+    *,
+    f1: float = 4.0,
+    f2: float = 0.4,
 ) -> KalmanNoise:
     """Derive every noise setting from the trial itself (the defaults of both filters).
 
     Args:
         kin: geometric CoM (n, 3), m, NaN where missing.
         acc: plate CoM acceleration f/m - g (n, 3), m/s².
-        cp: central-axis projection of kin (n, 3), m, or None (then ``cp_var`` is NaN).
+        cp: central-axis projection of kin (n, 3), m, or None (then ``cp_var`` is NaN and the
+            central axis comes from ``force`` and ``moment``).
         force: total ground reaction on the subject (n, 3), N, or None.
         moment: total contact moment about the lab origin (n, 3), N·m, or None (with ``force``
             None, ``moment_var`` is NaN).
         fs: point rate, Hz.
         contact, wrench_complete: boolean masks (n,).
+        f1, f2: the bands in which each signal is trusted (Hz): the central axis below f2, kin
+            between f2 and f1, acc above f1 (Carpentier et al.'s spectral analysis; the
+            complementary filter's defaults).
 
-    Rules (each per lab axis, computed only on frames where the signal is usable: finite kin;
-    ``acc`` where the wrench is complete; ``cp`` and the moment where there is contact and the
-    wrench is complete):
+    Every error is measured against the **plate reference** r: the zero-phase complementary
+    estimate with f1 and f2, i.e. the central axis below f2, kin in [f2, f1] and acc above f1,
+    each plate signal only on frames where it is usable (kin stands in elsewhere). The statistics
+    use only frames where kin is finite and the wrench complete; ``cp`` and the moment also need
+    contact. Rules, per lab axis:
 
-    - ``kin_var``, ``acc_var``: white-noise level from the high-frequency residual. The third
-      difference of a signal passes white noise with variance gain C(6, 3) = 20 while a smooth
-      CoM leaks only ``(2 pi f / fs)³`` of its amplitude, so the variance is
-      ``(1.4826 MAD(diff3))² / 20``; the median makes it robust to heel-strike transients and
-      gap edges.
-    - ``cp_var``: disagreement of cp and kin. ``cp - kin = e_cp - e_kin - bias``: its variance
-      about its mean (the mean is kin's constant bias, not a cp error) minus ``kin_var`` is the
-      cp error. It is floored at ``kin_var`` because along f cp *is* kin (eq. 12) and carries its
-      noise.
-    - ``moment_var``: residual of the moment equation evaluated with kin,
-      ``tau - kin x f = e_tau + f x (bias + e_kin)``. The constant-bias term is removed by least
-      squares (this also estimates kin's bias perpendicular to f), then the expected share of
-      kin's white noise, ``mean((f x e_kin)²)``, is subtracted. What remains is the angular
-      momentum term M_G plus plate noise: the error of Masuya's tau measurement.
+    - ``kin_var = mean((kin - r)²)``, at least kin's white-noise level (below): kin's error
+      outside [f2, f1], where the plates can check it: its bias and slow drift against the
+      central axis (which misses the CoM by M_G x f / |f|², and M_G averages to delta L / T ->
+      0), its fast error against acc. The mean square counts a bias as noise of that size: the
+      white-noise model has no other place for it.
+    - ``cp_var = mean((cp - r)²)`` on contact frames, at least kin's white-noise level: cp's
+      error above f2 (angular momentum at gait frequencies, plate noise).
+    - ``acc_var``: acc's high-frequency white-noise floor. The third difference passes white
+      noise with variance gain C(6, 3) = 20 while a smooth CoM leaks only ``(2 pi f / fs)³`` of
+      its amplitude, so ``acc_var = (1.4826 MAD(diff3 acc))² / 20`` (the median ignores heel
+      strikes and gap edges). kin's white-noise level is the same statistic of kin.
+    - ``kin_velocity_var``: mean square of ``v_kin - integral(acc)`` high-passed at f2 (second-
+      order Butterworth, zero phase), v_kin the centred Savitzky-Golay velocity of Masuya's
+      filter: above f2 the integral of acc drifts far less than kin's velocity errs (soft
+      tissue moves at 0.3-3 Hz); below f2 kin's errors are too slow to have a velocity. At
+      least kin's white noise through the Savitzky-Golay weights.
+    - ``moment_var`` and ``input_var`` are **low-band levels**: the variance of the white noise
+      whose spectral density below f2 equals the error's. For the moment, of ``tau - r x f``
+      (M_G plus the plate errors); for acc, of ``acc - kin''`` (kin's bias and soft-tissue
+      motion have almost no acceleration below f2). Masuya's filter takes its position offset
+      from kin and the moment equation, and above the gait band its prediction (acc
+      integrated, with kin's velocity) is the better estimate; how much of kin's bias the
+      moment removes is set by the moment's error below f2, and how far the prediction drifts
+      by acc's error there - not by their far larger variance at gait frequencies and above,
+      which that structure rejects. Only stretches of complete wrench (flight included, the
+      moment counting as absent there) of at least 1 / f2 can resolve the band: without one,
+      input_var is NaN (Masuya's filter then uses acc_var) and moment_var is the residual's
+      whole variance.
     - ``motion_acc_var``: variance of acc minus its noise variance.
     - ``motion_time``: ``sigma_acc / sigma_jerk`` of the acceleration vector (variances summed
       over the axes, the same value on each axis), with the jerk variance from the first
       difference of acc, ``(var(diff acc) - 2 acc_var) / dt²`` (noise removed); clamped to
       [2 dt, trial duration]. Both feed the process noise (:attr:`KalmanNoise.jerk_psd`,
       :attr:`KalmanNoise.blind_acc_psd`). Without any usable plate frame they come from the
-      second and third differences of kin instead (with a DataWarning).
+      second and third differences of kin instead (with a DataWarning); kin_var is then kin's
+      white-noise level and the plate-checked fields are NaN.
 
-    The statistics use the whole trial, so a causal filter run with these defaults is causal in
-    its state estimate, not in its settings; pass a KalmanNoise for strictly online use.
+    What the trial cannot tell is not counted: kin's error inside [f2, f1] (only kin measures
+    position there) and its constant error along f, mostly vertical (the central axis runs
+    along f, acc loses constants). A slow disagreement between kin and the central axis is
+    taken as kin's (it is, for a constant); a moment error slow enough to move the axis itself
+    below f2 therefore shows in kin_var, not in moment_var. Near frames where a plate signal is
+    unusable the reference leans on kin, which lowers kin_var and cp_var a little.
 
-    ``kin_var`` measures only kin's white noise. Lab software usually exports smoothed marker
-    trajectories, whose high-frequency residual is micrometres: both filters then follow kin
-    almost exactly, because a white-noise model cannot represent kin's low-frequency (model
-    bias, soft-tissue) error. That is the limitation of the "classical" filter the paper points
-    out; pass a KalmanNoise with a larger ``kin_var`` to trade kin off against the plates.
+    Nothing in these rules is fitted to a trial: f1 and f2 are the published bands, and the
+    rest are mean squares and spectral levels of the trial's own disagreements. The statistics
+    use the whole trial, so a causal filter run with these defaults is causal in its state
+    estimate, not in its settings; pass a KalmanNoise for strictly online use.
     """
     kin_a, acc_a, dt = _check_common(kin, acc, fs)
     n = kin_a.shape[0]
     contact_m = _as_mask("contact", contact, n)
     complete_m = _as_mask("wrench_complete", wrench_complete, n)
-    kin_ok = np.isfinite(kin_a)
+    if not (0 < f2 < f1 < 0.5 * fs):
+        raise ComfusionError(f"the trusted bands need 0 < f2 < f1 < fs/2, got f1={f1}, f2={f2}")
+    kin_rows = np.isfinite(kin_a).all(axis=1)
     acc_ok = complete_m & np.isfinite(acc_a).all(axis=1)
 
-    kin_var = _white_noise_var(kin_a)
-    if np.isnan(kin_var).any():
+    white = _white_noise_var(kin_a)
+    if np.isnan(white).any():
         raise ComfusionError(
             f"kin needs at least {_MIN_SAMPLES + 3} frames with finite values in a row on every "
             "axis to estimate its noise; pass a KalmanNoise instead"
         )
-    kin_var = np.maximum(kin_var, _KIN_VAR_FLOOR)
+    white = np.maximum(white, _KIN_VAR_FLOOR)
     acc_var = np.maximum(_white_noise_var(np.where(acc_ok[:, None], acc_a, np.nan)), _ACC_VAR_FLOOR)
 
-    cp_var = np.full(3, np.nan)
-    if cp is not None:
-        cp_a = _as_signal("cp", cp, n)
-        usable = contact_m & complete_m & np.isfinite(cp_a).all(axis=1) & kin_ok.all(axis=1)
-        if usable.sum() >= _MIN_SAMPLES:
-            gap = cp_a[usable] - kin_a[usable]
-            cp_var = np.maximum(gap.var(axis=0) - kin_var, kin_var)
-
-    moment_var = np.full(3, np.nan)
+    # The central axis: given as cp (classical filter), or from the wrench (Masuya's filter).
+    cp_a = None if cp is None else _as_signal("cp", cp, n)
+    force_a = moment_a = None
+    tau_ok = np.zeros(n, dtype=bool)
     if force is not None and moment is not None:
         force_a = _as_signal("force", force, n)
         moment_a = _as_signal("moment", moment, n)
-        usable = (
+        tau_ok = (
             contact_m
             & complete_m
             & np.isfinite(force_a).all(axis=1)
             & np.isfinite(moment_a).all(axis=1)
-            & kin_ok.all(axis=1)
+            & kin_rows
         )
-        if usable.sum() >= _MIN_SAMPLES:
-            moment_var = _moment_error_var(
-                kin_a[usable], force_a[usable], moment_a[usable], kin_var
-            )
+    kin_filled = _fill_gaps(kin_a)
+    if cp_a is not None:
+        axis_point = cp_a
+        axis_ok = contact_m & complete_m & np.isfinite(cp_a).all(axis=1) & kin_rows
+    elif force_a is not None and tau_ok.any():
+        # as the pipeline's cp: the central axis at kin's height, "up" being the mean reaction
+        up = force_a[tau_ok].sum(axis=0)
+        up /= np.linalg.norm(up)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            axis_point = central_axis_at_height(kin_filled, force_a, moment_a, up)
+        axis_ok = tau_ok & np.isfinite(axis_point).all(axis=1)
+    else:
+        axis_point, axis_ok = kin_filled, np.zeros(n, dtype=bool)
 
-    motion_acc_var, motion_time = _motion_statistics(kin_a, acc_a, acc_ok, kin_var, acc_var, dt)
+    motion_acc_var, motion_time = _motion_statistics(kin_a, acc_a, acc_ok, white, acc_var, dt)
+    checked = acc_ok & kin_rows  # frames where the plates can check kin
+    reference = None
+    if checked.sum() >= _MIN_SAMPLES:
+        reference = _plate_reference(kin_filled, acc_a, axis_point, acc_ok, axis_ok, fs, f1, f2)
+
+    kin_var = white
+    kin_velocity_var = np.full(3, np.nan)
+    cp_var = np.full(3, np.nan)
+    moment_var = np.full(3, np.nan)
+    input_var = np.full(3, np.nan)
+    if reference is not None:
+        gap = kin_a - reference  # = kin's error outside [f2, f1] - what the plates get wrong there
+        kin_var = np.maximum(np.mean(gap[checked] ** 2, axis=0), white)
+        velocity, gains = _kin_velocity(kin_a, dt, motion_time, causal=False, lead=0.5)
+        kin_velocity_var = np.maximum(
+            _velocity_error_var(velocity, kin_filled, acc_a, checked, fs, f2), white * gains
+        )
+        if cp_a is not None and axis_ok.sum() >= _MIN_SAMPLES:
+            cp_var = np.maximum(np.mean((cp_a - reference)[axis_ok] ** 2, axis=0), white)
+        if tau_ok.sum() >= _MIN_SAMPLES:
+            residual = moment_a - np.cross(reference, force_a)  # = M_G + plate errors
+            # flight frames belong to the record (the moment is absent there, not an error)
+            moment_var = _low_band_level(residual, checked, fs, f2, present=tau_ok)
+            if np.isnan(moment_var).any():  # no record as long as 1 / f2: its whole variance
+                moment_var = residual[tau_ok].var(axis=0)
+            moment_var = np.maximum(moment_var, _MOMENT_VAR_FLOOR)
+        input_var = np.maximum(_input_level(kin_filled, acc_a, checked, fs, f1, f2), _ACC_VAR_FLOOR)
+
     return KalmanNoise(
         kin_var=tuple(kin_var),
         acc_var=tuple(acc_var),
@@ -263,6 +337,8 @@ def estimate_noise(
         moment_var=tuple(moment_var),
         motion_acc_var=tuple(motion_acc_var),
         motion_time=tuple(motion_time),
+        kin_velocity_var=tuple(kin_velocity_var),
+        input_var=tuple(input_var),
     )
 
 
@@ -278,27 +354,167 @@ def _white_noise_var(x: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
-def _moment_error_var(
-    kin: NDArray[np.float64],
-    force: NDArray[np.float64],
-    moment: NDArray[np.float64],
-    kin_var: NDArray[np.float64],
+def _low_band_level(
+    x: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    fs: float,
+    edge_hz: float,
+    present: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.float64]:
-    """Variance of tau - p x f once kin's constant bias and white noise are accounted for."""
-    residual = moment - np.cross(kin, force)  # = e_tau + f x (bias + e_kin)
-    design = _skew(force).reshape(-1, 3)  # rows of [f x], stacked over frames
-    bias, *_ = np.linalg.lstsq(design, residual.reshape(-1), rcond=None)
-    residual = residual - np.cross(force, bias)
-    fx, fy, fz = force.T
-    rx, ry, rz = kin_var
-    kin_share = np.array(
-        [
-            np.mean(fy**2 * rz + fz**2 * ry),
-            np.mean(fz**2 * rx + fx**2 * rz),
-            np.mean(fx**2 * ry + fy**2 * rx),
-        ]
-    )
-    return np.maximum(residual.var(axis=0) - kin_share, _MOMENT_VAR_FLOOR)
+    """Per-sample variance (k,) of the white noise whose density below ``edge_hz`` equals x's.
+
+    x (n, k) is used on ``mask`` frames, about its mean there, each stretch of them tapered by
+    raised-cosine ramps of half a period of ``edge_hz`` (an abrupt start or end would leak x's
+    high-frequency content into the low band); only stretches of at least one period count.
+    ``present`` (within mask) marks where the measurement exists: elsewhere on mask x counts as
+    0 (the moment in flight), and the level is per present frame. The tapered series is
+    low-passed forward and backward by a 4th-order Butterworth filter at ``edge_hz`` with zeros
+    around it; white noise of variance r on the present frames leaves that with energy
+    ``r sum(w²) sum(g²)`` (w the taper there, g the filter's impulse response, ``sum(g²) =
+    mean(|H|^4)`` over [0, fs/2)), hence ``r = sum(low²) / (sum(w²) mean(|H|^4))``. NaN
+    without a long enough stretch.
+    """
+    period = max(_MIN_SAMPLES, round(fs / edge_hz))
+    mask = _long_runs(mask, period)  # shorter stretches cannot resolve the band
+    present = mask if present is None else present & mask
+    if not present.any():
+        return np.full(x.shape[1], np.nan)
+    taper = _stretch_taper(mask, period // 2)
+    centred = np.where(present[:, None], x - x[present].mean(axis=0), 0.0) * taper[:, None]
+    pad = np.zeros((math.ceil(4.0 * fs / edge_hz), x.shape[1]))  # ~25 time constants
+    sos = signal.butter(4, edge_hz, fs=fs, output="sos")
+    low = signal.sosfiltfilt(sos, np.concatenate([pad, centred, pad]), axis=0, padtype=None)
+    _, response = signal.sosfreqz(sos, worN=1 << 16, fs=fs)
+    gain = float(np.mean(np.abs(response) ** 4))
+    return np.sum(low**2, axis=0) / (gain * float(np.sum(taper[present] ** 2)))
+
+
+def _long_runs(mask: NDArray[np.bool_], length: int) -> NDArray[np.bool_]:
+    """``mask`` with its runs of True shorter than ``length`` frames cleared."""
+    padded = np.concatenate([[False], mask, [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    starts, stops = edges[0::2], edges[1::2]
+    out = np.zeros_like(mask)
+    for start, stop in zip(starts, stops, strict=True):
+        if stop - start >= length:
+            out[start:stop] = True
+    return out
+
+
+def _stretch_taper(mask: NDArray[np.bool_], ramp: int) -> NDArray[np.float64]:
+    """Weights (n,): 0 off ``mask``, rising as sin² over ``ramp`` frames from each end of every
+    run of mask frames (the record's ends count as ends)."""
+    n = mask.shape[0]
+    index = np.arange(n)
+    last_off = np.maximum.accumulate(np.where(~mask, index, -1))
+    next_off = np.minimum.accumulate(np.where(~mask, index, n)[::-1])[::-1]
+    distance = np.minimum(index - last_off, next_off - index)  # >= 1 on mask frames
+    return np.where(mask, np.sin(0.5 * np.pi * np.minimum(distance / ramp, 1.0)) ** 2, 0.0)
+
+
+def _input_level(
+    kin_filled: NDArray[np.float64],
+    acc: NDArray[np.float64],
+    checked: NDArray[np.bool_],
+    fs: float,
+    f1: float,
+    f2: float,
+) -> NDArray[np.float64]:
+    """White-noise level (3,) (m/s²)² of acc's error below ``f2``: the low-band level of
+    ``acc - kin''`` on ``checked`` frames (see :func:`estimate_noise`).
+
+    Both are first low-passed at ``f1`` (which leaves the band below f2 as it is): kin's white
+    noise, twice differenced, grows as f^4 and would leak into the low band through the ends
+    of the usable stretches. Frames within one time constant of f1 of an unchecked frame (where
+    kin's curvature stands in for acc, or kin was interpolated) are left out.
+    """
+    n = kin_filled.shape[0]
+    if n < 3:
+        return np.full(3, np.nan)
+    sos = signal.butter(2, f1, fs=fs, output="sos")
+    padlen = min(n - 1, math.ceil(fs / f1))
+    acc_in = np.where(checked[:, None], acc, _curvature(kin_filled, fs))
+    smooth_acc = signal.sosfiltfilt(sos, acc_in, axis=0, padlen=padlen)
+    smooth_curvature = _curvature(signal.sosfiltfilt(sos, kin_filled, axis=0, padlen=padlen), fs)
+    margin = math.ceil(fs / (2 * math.pi * f1))
+    usable = ~_dilate(~checked, margin)
+    return _low_band_level(smooth_acc - smooth_curvature, usable, fs, f2)
+
+
+def _dilate(mask: NDArray[np.bool_], frames: int) -> NDArray[np.bool_]:
+    """``mask`` grown by ``frames`` on each side."""
+    if frames <= 0 or not mask.any():
+        return mask
+    return np.convolve(mask.astype(float), np.ones(2 * frames + 1), mode="same") > 0.5
+
+
+def _plate_reference(
+    kin_filled: NDArray[np.float64],
+    acc: NDArray[np.float64],
+    axis_point: NDArray[np.float64],
+    acc_ok: NDArray[np.bool_],
+    axis_ok: NDArray[np.bool_],
+    fs: float,
+    f1: float,
+    f2: float,
+) -> NDArray[np.float64] | None:
+    """Zero-phase complementary estimate (n, 3), m: kin in [f2, f1], acc above f1, the central
+    axis below f2. Where acc or the axis is unusable kin stands in for it, so that nothing but
+    kin enters there. None when the trial is too short for the filter."""
+    acc_in = np.where(acc_ok[:, None], acc, _curvature(kin_filled, fs))
+    axis_in = np.where(axis_ok[:, None], axis_point, kin_filled)
+    try:
+        return fuse_zero_phase(kin_filled, acc_in, axis_in, fs, f1=f1, f2=f2).com
+    except ComfusionError:
+        return None
+
+
+def _velocity_error_var(
+    kin_velocity: NDArray[np.float64],
+    kin_filled: NDArray[np.float64],
+    acc: NDArray[np.float64],
+    checked: NDArray[np.bool_],
+    fs: float,
+    edge_hz: float,
+) -> NDArray[np.float64]:
+    """Mean square (3,) (m/s)² of kin's velocity minus the integral of acc, high-passed at
+    ``edge_hz``, on ``checked`` frames (see :func:`estimate_noise`); NaN with too few frames.
+
+    Both velocities are taken at ``t_k + dt/2``: the running sum of acc is the velocity at the
+    middle of each step. Off ``checked`` frames kin's curvature stands in for acc.
+    """
+    n = kin_filled.shape[0]
+    acc_in = np.where(checked[:, None], acc, _curvature(kin_filled, fs))
+    gap = kin_velocity - np.cumsum(acc_in, axis=0) / fs
+    ok = checked & np.isfinite(gap).all(axis=1)
+    if ok.sum() < _MIN_SAMPLES or n < 2:
+        return np.full(3, np.nan)
+    sos = signal.butter(2, edge_hz, btype="highpass", fs=fs, output="sos")
+    filled = _fill_gaps(np.where(ok[:, None], gap, np.nan))
+    high = signal.sosfiltfilt(sos, filled, axis=0, padlen=min(n - 1, math.ceil(fs / edge_hz)))
+    return np.mean(high[ok] ** 2, axis=0)
+
+
+def _curvature(x: NDArray[np.float64], fs: float) -> NDArray[np.float64]:
+    """Central second difference (n, k) times fs², the end values repeated (n >= 3)."""
+    out = np.empty_like(x)
+    if x.shape[0] < 3:
+        out[:] = 0.0
+        return out
+    out[1:-1] = (x[2:] - 2 * x[1:-1] + x[:-2]) * fs**2
+    out[0], out[-1] = out[1], out[-2]
+    return out
+
+
+def _fill_gaps(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Linear interpolation across NaN samples, per column (ends held); all-NaN columns stay."""
+    out = x.copy()
+    index = np.arange(x.shape[0])
+    for column in range(x.shape[1]):
+        ok = np.isfinite(x[:, column])
+        if ok.any() and not ok.all():
+            out[:, column] = np.interp(index, index[ok], x[ok, column])
+    return out
 
 
 def _motion_statistics(
@@ -373,6 +589,12 @@ def classical_kalman(
     where NaN; acc where the wrench is incomplete (in flight acc = -g is used); cp without contact
     or with an incomplete wrench. Where acc is skipped the jerk model alone carries the
     acceleration, so the estimate follows kin and cannot drift in free fall.
+
+    The default variances are each signal's whole error level per sample (:func:`estimate_noise`),
+    as a white-noise design would set them. At low frequency the filter then averages kin and cp
+    with weights 1 / kin_var and 1 / cp_var; cp's variance is dominated by its gait-frequency
+    error, so most of kin's bias stays (the paper's point against this filter), while acc is
+    used wherever its noise floor beats kin's error level.
 
     The model is time invariant, so the gain is the fixed point of the Riccati recursion within
     every stretch of identical measurement availability; those stretches (and the smoother's) are
@@ -480,11 +702,14 @@ def masuya_kalman(
       to k) otherwise. The slope is taken at ``t_k + dt/2`` because the forward difference of
       eq. 17 makes ``v_k`` the mean velocity over ``[t_k, t_k+1]``; without that shift the
       velocity and position measurements disagree by ``acc dt / 2`` (2.5 cm/s in flight at
-      200 Hz). Windows that touch a gap give no velocity. Its noise variance is
-      ``kin_var * sum(h²)`` for the FIR weights h (exact for white kin noise).
-    - Process noise Q_s (cov of w_s dt): velocity ``acc_var dt²`` (plate noise integrated over
-      one step) and position ``(dt²/2)² motion_acc_var`` (the acceleration term the forward
-      difference drops).
+      200 Hz). Windows that touch a gap give no velocity. Its variance is
+      ``kin_velocity_var`` (for the trailing window plus kin's white noise times the extra gain
+      sum(h²) of its weights h), or ``kin_var * sum(h²)`` when that field is NaN.
+    - Measurement variances: ``kin_var`` for kin, ``moment_var`` for tau (see
+      :func:`estimate_noise` for why the moment's is its low-band level).
+    - Process noise Q_s (cov of w_s dt): velocity ``input_var dt²`` (acc's error integrated over
+      one step; ``acc_var`` when NaN) and position ``(dt²/2)² motion_acc_var`` (the
+      acceleration term the forward difference drops).
     - Unavailable measurements are skipped: kin and its velocity where NaN; tau without contact
       or with an incomplete wrench. Where the wrench is incomplete (or acc is NaN) acc is wrong:
       the input is set to zero and Q_s becomes the exact white-acceleration covariance of
@@ -513,15 +738,35 @@ def masuya_kalman(
         & np.isfinite(moment_a).all(axis=1)
     )
     needed = ["kin_var", "motion_acc_var", "motion_time"]
-    needed += ["acc_var"] if acc_ok.any() else []
+    needed += ["acc_var"] if acc_ok.any() and np.isnan(noise.input_var).any() else []
     needed += ["moment_var"] if tau_ok.any() else []
     noise.require(needed, "masuya_kalman")
 
     # Forward differences (eq. 17) make v_k the mean velocity over [t_k, t_k+1], i.e. the
     # velocity at t_k + dt/2: measure kin's velocity there, and report v_k - u_k/2 below.
-    kin_velocity, gain = _kin_velocity(kin_a, dt, noise, causal=not smooth, lead=0.5)
+    kin_velocity, gain = _kin_velocity(kin_a, dt, noise.motion_time, causal=not smooth, lead=0.5)
     kin_var = np.asarray(noise.kin_var)
-    variances = np.concatenate([kin_var, kin_var * gain, np.nan_to_num(noise.moment_var, nan=1.0)])
+    velocity_var = kin_var * gain
+    estimated = np.isfinite(noise.kin_velocity_var)
+    if estimated.any():
+        velocity_var = np.where(estimated, noise.kin_velocity_var, velocity_var)
+        if not smooth:
+            # kin_velocity_var holds for the centred window; the trailing one passes kin's
+            # white noise with the larger gain of its weights
+            centred_gain = np.array(
+                [
+                    float(w @ w)
+                    for w in (
+                        _slope_weights(_velocity_window(time, dt, n), False, 0.5, dt)
+                        for time in noise.motion_time
+                    )
+                ]
+            )
+            white = np.nan_to_num(_white_noise_var(kin_a), nan=0.0)
+            velocity_var = velocity_var + np.where(
+                estimated, white * np.maximum(gain - centred_gain, 0.0), 0.0
+            )
+    variances = np.concatenate([kin_var, velocity_var, np.nan_to_num(noise.moment_var, nan=1.0)])
     measured = np.concatenate([kin_a, kin_velocity, moment_a], axis=1)
     available = np.concatenate(
         [np.isfinite(kin_a), np.isfinite(kin_velocity), np.repeat(tau_ok[:, None], 3, axis=1)],
@@ -536,7 +781,8 @@ def masuya_kalman(
     transition = np.block([[eye, dt * eye], [0 * eye, eye]])
     driven = np.zeros((6, 6))
     driven[0:3, 0:3] = np.diag((dt**2 / 2) ** 2 * np.asarray(noise.motion_acc_var))
-    driven[3:6, 3:6] = np.diag(dt**2 * np.nan_to_num(noise.acc_var, nan=0.0))
+    input_var = np.where(np.isnan(noise.input_var), noise.acc_var, noise.input_var)
+    driven[3:6, 3:6] = np.diag(dt**2 * np.nan_to_num(input_var, nan=0.0))
     q = noise.blind_acc_psd
     blind = np.block(
         [
@@ -837,8 +1083,25 @@ def _modal_recursion(
 # --------------------------------------------------------------------------------------------
 
 
+def _velocity_window(motion_time: float, dt: float, n: int) -> int:
+    """Odd Savitzky-Golay window spanning about one ``motion_time`` (>= 5, <= n samples)."""
+    return 2 * max(2, min(round(motion_time / dt / 2), (n - 1) // 2)) + 1
+
+
+def _slope_weights(window: int, causal: bool, lead: float, dt: float) -> NDArray[np.float64]:
+    """FIR weights (window,) of the slope at ``t_k + lead * dt`` of a quadratic least-squares
+    fit over ``window`` samples, trailing (causal: the last sample is k) or centred on k."""
+    pos = window - 1 if causal else window // 2
+    tau = (np.arange(window) - pos - lead) * dt
+    return np.linalg.pinv(np.column_stack([np.ones(window), tau, tau**2]))[1]
+
+
 def _kin_velocity(
-    kin: NDArray[np.float64], dt: float, noise: KalmanNoise, causal: bool, lead: float = 0.0
+    kin: NDArray[np.float64],
+    dt: float,
+    motion_time: Sequence[float],
+    causal: bool,
+    lead: float = 0.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Savitzky-Golay (quadratic) velocity of kin, (n, 3) m/s, and its noise gain sum(h²), (3,).
 
@@ -851,11 +1114,9 @@ def _kin_velocity(
     velocity = np.full((n, 3), np.nan)
     gains = np.empty(3)
     for axis in range(3):
-        half = max(2, min(round(noise.motion_time[axis] / dt / 2), (n - 1) // 2))
-        window = 2 * half + 1
-        pos = window - 1 if causal else half
-        tau = (np.arange(window) - pos - lead) * dt
-        weights = np.linalg.pinv(np.column_stack([np.ones(window), tau, tau**2]))[1]
+        window = _velocity_window(motion_time[axis], dt, n)
+        weights = _slope_weights(window, causal, lead, dt)
+        pos = window - 1 if causal else window // 2
         gains[axis] = float(weights @ weights)
         if n >= window:
             windows = sliding_window_view(kin[:, axis], window)
@@ -876,12 +1137,12 @@ def _initial_velocity(
     needed to cover kin's excursion within the trial).
     """
     n = kin.shape[0]
-    causal_velocity, _ = _kin_velocity(kin, dt, noise, causal=True)
+    causal_velocity, _ = _kin_velocity(kin, dt, noise.motion_time, causal=True)
     first = np.zeros(3)
     spread = np.empty(3)
     for axis in range(3):
         finite = np.flatnonzero(np.isfinite(kin[:, axis]))
-        window = 2 * max(2, min(round(noise.motion_time[axis] / dt / 2), (n - 1) // 2)) + 1
+        window = _velocity_window(noise.motion_time[axis], dt, n)
         used = finite[finite < finite[0] + window] if finite.size else finite
         if used.size >= 3:
             tau = (used - used[0]) * dt

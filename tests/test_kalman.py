@@ -9,8 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from scipy import signal
 
 from comfusion.errors import ComfusionError, DataWarning
+from comfusion.filters import ComplementaryDesign
 from comfusion.kalman import (
     KalmanNoise,
     classical_kalman,
@@ -35,16 +37,16 @@ def synthetic(
     tau_sd: float = 0.5,
     bias: np.ndarray = BIAS,
     vertical_force: bool = False,
+    vertical_amplitude: float = 0.03,
 ) -> dict:
     """A trial with a known CoM: ramp + sinusoids, white noise on every signal, biased kin."""
     rng = np.random.default_rng(seed)
     t = np.arange(round(duration * fs)) / fs
     if vertical_force:  # the CoM moves only vertically, so f stays vertical
         w = 2 * np.pi * 1.5
-        c = np.column_stack(
-            [np.full_like(t, 0.3), np.full_like(t, -0.2), 0.9 + 0.03 * np.sin(w * t)]
-        )
-        c_dd = np.column_stack([0 * t, 0 * t, -0.03 * w**2 * np.sin(w * t)])
+        a = vertical_amplitude
+        c = np.column_stack([np.full_like(t, 0.3), np.full_like(t, -0.2), 0.9 + a * np.sin(w * t)])
+        c_dd = np.column_stack([0 * t, 0 * t, -a * w**2 * np.sin(w * t)])
     else:
         w1, w2, w3 = 2 * np.pi * 1.0, 2 * np.pi * 0.5, 2 * np.pi * 2.0
         c = np.column_stack(
@@ -95,21 +97,124 @@ def rms(x: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------------------------------
 
 
-def test_estimate_noise_recovers_the_synthetic_noise_levels():
-    d = synthetic(duration=20.0, acc_sd=0.01, tau_sd=2.0, cp_sd=0.01)
-    noise = estimate_noise(
-        d["kin"], d["acc"], d["cp"], d["force"], d["moment"], d["fs"], d["contact"], d["complete"]
+def white_gains(fs: float = 100.0):
+    """Variance gains mean(W²) over [0, fs/2) of the plate reference's zero-phase weights W
+    (kin, cp, acc) and of kin's complement 1 - W_kin, for white noise on each input."""
+    freqs = np.linspace(0.0, fs / 2, 1 << 14, endpoint=False)
+    w = ComplementaryDesign(4.0, 0.4, fs).zero_phase_weights(freqs)
+    return {
+        "kin": np.mean(w.kin**2),
+        "not_kin": np.mean((1 - w.kin) ** 2),
+        "cp": np.mean(w.cp**2),
+        "not_cp": np.mean((1 - w.cp) ** 2),
+        "acc": np.mean(w.acc**2),
+    }
+
+
+def noise_of(d: dict, use_cp: bool = True, **kwargs):
+    cp = d["cp"] if use_cp else None
+    force, moment = (None, None) if use_cp else (d["force"], d["moment"])
+    return estimate_noise(
+        d["kin"], d["acc"], cp, force, moment, d["fs"], d["contact"], d["complete"], **kwargs
     )
-    np.testing.assert_allclose(noise.kin_var, 0.003**2, rtol=0.2)
-    np.testing.assert_allclose(noise.acc_var, 0.01**2, rtol=0.3)
-    np.testing.assert_allclose(noise.cp_var, 0.01**2, rtol=0.2)
-    np.testing.assert_allclose(noise.moment_var, 2.0**2, rtol=0.35)
-    np.testing.assert_allclose(noise.motion_acc_var, d["c_dd"].var(axis=0), rtol=0.15)
-    # one sinusoid per axis: sigma_jerk² = sum(omega² sigma_acc²) over the axes
-    omega = 2 * np.pi * np.array([1.0, 0.5, 2.0])
-    acc_var = d["c_dd"].var(axis=0)
-    expected = np.sqrt(acc_var.sum() / (omega**2 * acc_var).sum())
-    np.testing.assert_allclose(noise.motion_time, expected, rtol=0.2)
+
+
+@pytest.mark.parametrize("slow_error", ["bias", "drift"])
+def test_kin_var_is_kins_error_outside_the_kin_band(slow_error):
+    # kin - r = (1 - W_kin) e_kin - W_cp e_cp - W_acc e_acc: a constant passes whole (W_kin(0)
+    # = 0), a 0.1 Hz drift with (1 - W_kin(0.1 Hz))², white noise with mean((1 - W_kin)²).
+    kin_sd, cp_sd, acc_sd, drift = 0.003, 0.01, 0.05, 0.005
+    bias = BIAS if slow_error == "bias" else np.zeros(3)
+    d = synthetic(duration=30.0, kin_sd=kin_sd, cp_sd=cp_sd, acc_sd=acc_sd, bias=bias)
+    g = white_gains()
+    expected = bias**2 + kin_sd**2 * g["not_kin"] + cp_sd**2 * g["cp"] + acc_sd**2 * g["acc"]
+    if slow_error == "drift":
+        d["kin"] = d["kin"] + drift * np.sin(2 * np.pi * 0.1 * d["t"])[:, None]
+        w = ComplementaryDesign(4.0, 0.4, 100.0).zero_phase_weights(np.array([0.1])).kin[0]
+        expected = expected + drift**2 / 2 * (1 - w) ** 2
+    np.testing.assert_allclose(noise_of(d).kin_var, expected, rtol=0.15)
+    assert np.all(expected > kin_sd**2)  # the rule, not its floor (kin's white noise), is tested
+
+
+def test_cp_var_is_cps_error_above_f2_and_ignores_kins_bias():
+    kin_sd, cp_sd, acc_sd = 0.003, 0.02, 0.05
+    d = synthetic(duration=30.0, kin_sd=kin_sd, cp_sd=cp_sd, acc_sd=acc_sd)
+    g = white_gains()
+    expected = cp_sd**2 * g["not_cp"] + kin_sd**2 * g["kin"] + acc_sd**2 * g["acc"]
+    np.testing.assert_allclose(noise_of(d).cp_var, expected, rtol=0.15)
+
+
+def test_acc_var_is_the_white_noise_floor_and_input_var_the_low_band_level():
+    d = synthetic(duration=240.0, acc_sd=0.05, kin_sd=0.0005)
+    noise = noise_of(d, use_cp=False)
+    np.testing.assert_allclose(noise.acc_var, 0.05**2, rtol=0.3)
+    # white noise has the same level in every band; below 0.4 Hz, 240 s hold ~190 degrees of
+    # freedom, less after the taper: 3 standard deviations ~ 35 %
+    np.testing.assert_allclose(noise.input_var, 0.05**2, rtol=0.35)
+
+
+def test_plate_noise_above_the_gait_band_is_no_drift():
+    d = synthetic(duration=60.0, acc_sd=0.0, kin_sd=0.0005)
+    rng = np.random.default_rng(4)
+    high = signal.butter(4, 5.0, btype="highpass", fs=d["fs"], output="sos")
+    d["acc"] = d["acc"] + 0.1 * signal.sosfiltfilt(
+        high, rng.standard_normal(d["acc"].shape), axis=0
+    )
+    noise = noise_of(d, use_cp=False)
+    assert np.all(np.asarray(noise.acc_var) > 0.2 * 0.1**2)  # the floor sees the noise
+    assert np.all(np.asarray(noise.input_var) < 0.01 * np.asarray(noise.acc_var))
+
+
+def test_kin_velocity_var_is_the_velocity_of_kins_slow_error_not_of_its_bias():
+    amplitude, omega = 0.003, 2 * np.pi * 1.5  # soft tissue: a 1.5 Hz wobble of 3 mm
+    variances = []
+    for bias in (BIAS, np.zeros(3)):
+        d = synthetic(duration=30.0, kin_sd=1e-4, bias=bias)
+        d["kin"] = d["kin"] + amplitude * np.sin(omega * d["t"] + 0.3)[:, None]
+        variances.append(np.asarray(noise_of(d, use_cp=False).kin_velocity_var))
+    # (A w)² / 2, less the slight attenuation of the Savitzky-Golay window at 1.5 Hz
+    np.testing.assert_allclose(variances[0], (amplitude * omega) ** 2 / 2, rtol=0.15)
+    np.testing.assert_allclose(variances[0], variances[1], rtol=0.05)
+
+
+@pytest.mark.parametrize("stance", ["always", "0.3 s in 0.6 s"])
+def test_moment_var_is_the_moment_error_below_f2(stance):
+    tau_sd = 2.0
+    # standing still: f constant and vertical (a varying f would mix an M_G at gait frequency
+    # down into the low band, a real low-frequency error of the moment equation)
+    base = synthetic(duration=240.0, vertical_force=True, vertical_amplitude=0.0, tau_sd=tau_sd)
+    if stance != "always":  # as in running: the moment is absent in flight, acc is not
+        base["contact"] = (base["t"] % 0.6) < 0.3
+    noise = noise_of(base, use_cp=False)
+    # tau_z is along f: it does not move the central axis, so its white error shows whole
+    np.testing.assert_allclose(noise.moment_var[2], tau_sd**2, rtol=0.35)
+    # an angular-momentum term at gait frequency, 40 N m on the horizontal axes, one period
+    # per stance (zero mean over each), adds 800 (N m)² per frame but next to nothing below f2
+    gait = dict(base)
+    wobble = 40.0 * np.sin(2 * np.pi * base["t"] / 0.3)
+    gait["moment"] = base["moment"] + np.column_stack([wobble, wobble, 0 * wobble])
+    with_gait = np.asarray(noise_of(gait, use_cp=False).moment_var)
+    assert np.all(with_gait[:2] < np.asarray(noise.moment_var)[:2] + 0.01 * 40.0**2 / 2)
+
+
+def test_low_band_levels_need_one_period_of_f2():
+    d = synthetic(duration=2.0)  # shorter than 1 / f2 = 2.5 s
+    noise = noise_of(d, use_cp=False)
+    assert np.isnan(noise.input_var).all()  # Masuya's filter then uses acc_var
+    residual = d["moment"] - np.cross(d["c"], d["force"])
+    # the moment's whole variance instead (its error and kin's, here white)
+    assert np.all(np.asarray(noise.moment_var) > 0.5 * residual.var(axis=0))
+    assert np.isfinite(
+        masuya_kalman(
+            d["kin"], d["acc"], d["force"], d["moment"], d["fs"], d["contact"], d["complete"]
+        ).com
+    ).all()
+
+
+def test_trusted_bands_are_validated():
+    d = synthetic(duration=3.0)
+    with pytest.raises(ComfusionError, match="0 < f2 < f1"):
+        noise_of(d, f1=0.3, f2=0.4)
 
 
 def test_estimate_noise_ignores_unusable_frames():
@@ -201,6 +306,23 @@ def test_masuya_moment_removes_horizontal_bias_but_not_bias_along_force():
         assert np.all(rms((result.com - d["c"])[:, :2]) < rms((d["kin"] - d["c"])[:, :2]) / 3)
 
 
+def test_masuya_removes_the_bias_despite_a_large_gait_frequency_moment_error():
+    # Standing still, kin 1-1.5 cm off; the moment equation is wrong by an angular-momentum
+    # term of 40 N m at 1.8 Hz (5.8 cm of central axis) but right on average.
+    d = synthetic(duration=30.0, vertical_force=True, vertical_amplitude=0.0, tau_sd=1.0)
+    wobble = 40.0 * np.sin(2 * np.pi * 1.8 * d["t"])
+    d["moment"] = d["moment"] + np.column_stack([wobble, -wobble, 0 * wobble])
+    settled = d["t"] > 3.0
+    result = run_masuya(d, smooth=True)
+    left = (result.com - d["c"])[settled].mean(axis=0)[:2]
+    assert np.all(np.abs(left) < 0.2 * np.abs(BIAS[:2]))
+    # with the moment's whole variance per frame, the white-noise filter keeps most of the bias
+    residual = d["moment"] - np.cross(d["c"], d["force"])
+    per_frame = replace(result.noise, moment_var=tuple(residual.var(axis=0)))
+    kept = (run_masuya(d, smooth=True, noise=per_frame).com - d["c"])[settled].mean(axis=0)[:2]
+    assert np.all(np.abs(kept) > 0.7 * np.abs(BIAS[:2]))
+
+
 # ------------------------------------------------------------------------------------------
 # Masks, flight, gaps
 # ------------------------------------------------------------------------------------------
@@ -222,9 +344,9 @@ def test_incomplete_wrench_frames_are_not_used_and_do_not_drift(method, smooth):
     perturbed = method(wild, smooth=smooth)
     np.testing.assert_allclose(perturbed.com, clean.com, rtol=0, atol=1e-9)
     np.testing.assert_allclose(perturbed.com_std, clean.com_std, rtol=0, atol=1e-12)
-    # propagated with kin only: the error stays at kin's bias + noise level, no drift
+    # propagated with kin only: no worse than kin there (1.5 s of free fall would be 11 m)
     error = np.abs(clean.com - d["c"])[off]
-    assert np.all(error.max(axis=0) < np.abs(BIAS) + 0.01)
+    assert np.all(error.max(axis=0) < np.abs(d["kin"] - d["c"])[off].max(axis=0) + 0.01)
 
 
 @pytest.mark.parametrize("method", ["classical", "masuya"])
@@ -339,7 +461,7 @@ def reference_kalman(kin, acc, cp, fs, contact, complete, noise, smooth):
 
 @pytest.mark.parametrize("smooth", [False, True])
 def test_classical_equals_a_textbook_kalman_filter(smooth):
-    d = synthetic(duration=8.0)
+    d = synthetic(duration=10.0)
     d["complete"][(d["t"] > 2.5) & (d["t"] < 3.4)] = False
     d["contact"][(d["t"] > 5.0) & (d["t"] < 5.4)] = False
     d["kin"][(d["t"] > 6.0) & (d["t"] < 6.2)] = np.nan
@@ -348,7 +470,7 @@ def test_classical_equals_a_textbook_kalman_filter(smooth):
     reference = reference_kalman(
         d["kin"], d["acc"], d["cp"], d["fs"], d["contact"], d["complete"], ours.noise, smooth
     )
-    settled = d["t"] > 1.5  # the priors differ; their influence has died out by then
+    settled = d["t"] > 4.5  # the priors differ; their influence has died out by then
     np.testing.assert_allclose(ours.com[settled], reference[settled], rtol=0, atol=1e-7)
 
 
