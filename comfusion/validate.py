@@ -25,6 +25,7 @@ __all__ = [
     "run_validation",
     "score_method",
     "scores_as_dict",
+    "transition_spike",
 ]
 
 BANDS = ("below_f2", "f2_to_f1", "above_f1")
@@ -41,6 +42,7 @@ class MethodScore:
     flight_acc_error_pct_g: float | None = None
     n_trials: int = 0
     complete_rmse_mm: np.ndarray | None = None  # (3,) RMSE on wrench-complete frames only
+    transition_spike_mm: float | None = None  # largest error jump at touch-down / take-off
 
 
 def band_rms(error: np.ndarray, fs: float, f1: float, f2: float) -> dict[str, np.ndarray]:
@@ -66,29 +68,40 @@ def band_rms(error: np.ndarray, fs: float, f1: float, f2: float) -> dict[str, np
     return {band: np.sqrt(power[mask].sum(axis=0)) for band, mask in masks.items()}
 
 
-def flight_phases(contact: np.ndarray, min_frames: int = 5) -> list[tuple[int, int]]:
-    """(start, stop) of each run of no-contact frames strictly inside the trial (a flight that
-    touches the first or last frame is cut and left out)."""
-    flight = ~np.asarray(contact, dtype=bool)
+def flight_phases(
+    contact: np.ndarray, complete: np.ndarray | None = None, min_frames: int = 5
+) -> list[tuple[int, int]]:
+    """(start, stop) of each flight phase: a run of frames with a complete wrench and no contact
+    that lies between two contact frames (a run cut by the trial's ends or by frames where the
+    wrench is incomplete — a foot off the plates — is not a verified flight)."""
+    contact = np.asarray(contact, dtype=bool)
+    complete = np.ones_like(contact) if complete is None else np.asarray(complete, dtype=bool)
+    flight = ~contact & complete
     padded = np.concatenate([[False], flight, [False]])
     edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
     runs = []
     for start, stop in zip(edges[0::2], edges[1::2], strict=True):
-        if start > 0 and stop < len(flight) and stop - start >= min_frames:
+        bounded = start > 0 and stop < len(flight) and contact[start - 1] and contact[stop]
+        if bounded and stop - start >= min_frames:
             runs.append((int(start), int(stop)))
     return runs
 
 
 def mid_flight_acceleration_error(
-    height: np.ndarray, fs: float, contact: np.ndarray, gravity: float = 9.80665
+    height: np.ndarray,
+    fs: float,
+    contact: np.ndarray,
+    gravity: float = 9.80665,
+    complete: np.ndarray | None = None,
 ) -> float | None:
-    """Mean |a_up + g| / g in % over flight phases, a the vertical acceleration of the central
-    60 % of each flight phase from a least-squares parabola through ``height`` (m, along up).
+    """Mean |a_up + g| / g in % over flight phases (:func:`flight_phases`), a the vertical
+    acceleration of the central 60 % of each phase from a least-squares parabola through
+    ``height`` (m, along up).
 
     In flight the CoM is ballistic, so any deviation is estimator error; no truth is needed.
     None when the trial has no flight phase of at least 5 frames."""
     errors = []
-    for start, stop in flight_phases(contact):
+    for start, stop in flight_phases(contact, complete):
         length = stop - start
         a = start + round(0.2 * length)
         b = stop - round(0.2 * length)
@@ -101,6 +114,28 @@ def mid_flight_acceleration_error(
         curvature = np.polyfit(t - t.mean(), z, 2)[0]
         errors.append(abs(2 * curvature + gravity) / gravity * 100)
     return float(np.mean(errors)) if errors else None
+
+
+def transition_spike(error: np.ndarray, fs: float, contact: np.ndarray) -> float | None:
+    """Largest jump of the error (n, 3) at touch-down and take-off, m: the deviation from its own
+    0.1 s centred moving average, within 30 ms of a contact transition. None without
+    transitions. A step or spike in the estimate at a transition shows here; a smooth bias not."""
+    from scipy.ndimage import uniform_filter1d
+
+    contact = np.asarray(contact, dtype=bool)
+    transitions = np.flatnonzero(np.diff(contact.astype(np.int8)) != 0)
+    if transitions.size == 0:
+        return None
+    filled = np.where(np.isfinite(error), error, 0.0)
+    residual = np.linalg.norm(
+        filled - uniform_filter1d(filled, max(3, round(0.1 * fs)), axis=0), axis=1
+    )
+    near = np.zeros(len(contact), dtype=bool)
+    half = max(1, round(0.03 * fs))
+    for t in transitions:
+        near[max(0, t - half) : t + half + 2] = True
+    near &= np.all(np.isfinite(error), axis=1)
+    return float(residual[near].max()) if near.any() else None
 
 
 def dynamic_consistency(
@@ -198,6 +233,7 @@ class CaseResult:
     errors: dict[str, np.ndarray]  # variant -> (n, 3) estimate - truth, m
     flight_errors: dict[str, float | None]  # variant -> mid-flight |a + g| / g, %
     complete_errors: dict[str, np.ndarray]  # variant -> errors on wrench-complete frames only
+    spikes: dict[str, float | None]  # variant -> transition_spike, m
 
 
 def run_case(
@@ -216,7 +252,7 @@ def run_case(
     config = SimulationConfig(scenario=scenario, seed=seed, duration_s=duration_s)
     write_simulation(simulate(config), path)
     truth = np.loadtxt(path.with_suffix(".truth.csv"), delimiter=",", skiprows=1, usecols=(1, 2, 3))
-    errors, flights, complete_errors = {}, {}, {}
+    errors, flights, complete_errors, spikes = {}, {}, {}, {}
     fs = 0.0
     for name, settings in variants.items():
         with warnings.catch_warnings():
@@ -228,12 +264,11 @@ def run_case(
         complete_errors[name] = np.where(result.wrench_complete[:, None], error, np.nan)
         up = "xyz".index(result.vertical_axis[1])
         sign = -1.0 if result.vertical_axis[0] == "-" else 1.0
-        # flight: no contact AND the wrench complete (off the plates is not flight)
-        grounded = result.contact | ~result.wrench_complete
         flights[name] = mid_flight_acceleration_error(
-            sign * result.com[:, up], fs, grounded, GRAVITY
+            sign * result.com[:, up], fs, result.contact, GRAVITY, result.wrench_complete
         )
-    return CaseResult(scenario, seed, fs, errors, flights, complete_errors)
+        spikes[name] = transition_spike(error, fs, result.contact & result.wrench_complete)
+    return CaseResult(scenario, seed, fs, errors, flights, complete_errors, spikes)
 
 
 def run_validation(
@@ -282,6 +317,8 @@ def run_validation(
                 [r.flight_errors[name] for r in mine],
             )
             score.complete_rmse_mm = 1000 * rmse([r.complete_errors[name] for r in mine])
+            found = [r.spikes[name] for r in mine if r.spikes[name] is not None]
+            score.transition_spike_mm = 1000 * max(found) if found else None
             scores[scenario][name] = score
     return scores
 
@@ -295,20 +332,22 @@ def format_validation(scores: dict[str, dict[str, MethodScore]]) -> str:
         lines.append("")
         lines.append(
             "| method | RMSE x y z (mm) | MAME x y z (mm) | RMSE complete frames x y z | "
-            "< f2 | f2-f1 | > f1 (band RMS x y z, mm) | mid-flight % g |"
+            "< f2 | f2-f1 | > f1 (band RMS x y z, mm) | mid-flight % g | contact-transition "
+            "jump mm |"
         )
-        lines.append("|---|---|---|---|---|---|---|---|")
+        lines.append("|---|---|---|---|---|---|---|---|---|")
         for name, s in by_method.items():
 
             def triple(v):
                 return " ".join("-" if not np.isfinite(x) else f"{x:.1f}" for x in v)
 
             flight = "-" if s.flight_acc_error_pct_g is None else f"{s.flight_acc_error_pct_g:.1f}"
+            spike = "-" if s.transition_spike_mm is None else f"{s.transition_spike_mm:.1f}"
             lines.append(
                 f"| {name} | {triple(s.rmse_mm)} | {triple(s.mame_mm)} | "
                 f"{triple(s.complete_rmse_mm)} | "
                 + " | ".join(triple(s.band_rms_mm[b]) for b in BANDS)
-                + f" | {flight} |"
+                + f" | {flight} | {spike} |"
             )
         lines.append("")
     return "\n".join(lines)
@@ -327,5 +366,6 @@ def scores_as_dict(scores: dict[str, dict[str, MethodScore]]) -> dict:
                 "complete_rmse_mm": np.round(s.complete_rmse_mm, 3).tolist(),
                 "band_rms_mm": {b: v.round(3).tolist() for b, v in s.band_rms_mm.items()},
                 "mid_flight_error_pct_g": s.flight_acc_error_pct_g,
+                "transition_jump_mm": s.transition_spike_mm,
             }
     return out

@@ -140,11 +140,11 @@ def run_sim_case(scenario: str, seed: int, duration: float, folder: str) -> dict
     coms.update(spectral)
     fs = base.point_rate_hz
     truth = truth[: base.n_frames]
-    grounded = base.contact | ~base.wrench_complete
     up = inputs["up"]
     errors = {k: v - truth for k, v in coms.items()}
     flights = {
-        k: mid_flight_acceleration_error(v @ up, fs, grounded, GRAVITY) for k, v in coms.items()
+        k: mid_flight_acceleration_error(v @ up, fs, base.contact, GRAVITY, base.wrench_complete)
+        for k, v in coms.items()
     }
     usable = inputs["usable"]
     true_bias = float(np.nanmean((coms["auto"] - truth)[usable] @ up)) if usable.any() else np.nan

@@ -5,7 +5,7 @@ consistency (correlation and RMS of the vertical CoM acceleration against F/m - 
 low-passed, on wrench-complete frames) of the fused CoM and of kin, the largest |fused - kin|,
 and for trials with flight the mid-flight vertical acceleration error (% of g).
 
-    python scripts/real_data_report.py [--method ...] [--crossover auto]
+    python scripts/real_data_report.py
 """
 
 from __future__ import annotations
@@ -47,8 +47,9 @@ def evaluate(path: Path, options: Options) -> dict:
         row[f"{name}_corr"], row[f"{name}_rms"] = dynamic_consistency(
             height, vertical, est.mass_kg, fs, est.wrench_complete
         )
-        grounded = est.contact | ~est.wrench_complete  # off the plates is not flight
-        row[f"{name}_flight"] = mid_flight_acceleration_error(height, fs, grounded, GRAVITY)
+        row[f"{name}_flight"] = mid_flight_acceleration_error(
+            height, fs, est.contact, GRAVITY, est.wrench_complete
+        )
     diff = np.abs(est.com - est.kin)
     row["max_diff_mm"] = float(np.nanmax(diff)) * 1000 if np.isfinite(diff).any() else None
     row["complete_pct"] = 100 * float(np.mean(est.wrench_complete))
@@ -59,29 +60,48 @@ def _fmt(value, spec=".2f") -> str:
     return "-" if value is None else format(value, spec)
 
 
+VARIANTS = {
+    "kin": {"method": "kinematic"},
+    "fixed": {"method": "complementary", "crossover": "fixed"},
+    "auto": {"method": "complementary", "crossover": "auto"},
+    "kalman": {"method": "kalman"},
+    "masuya": {"method": "masuya"},
+}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--method", default="complementary")
-    parser.add_argument("--mode", default="zero-phase")
-    parser.add_argument("--crossover", default="fixed")
-    args = parser.parse_args()
-    options = Options(method=args.method, mode=args.mode, crossover=args.crossover)
+    parser.parse_args()
+    print("Dynamic consistency: correlation (RMS, m/s²) of the vertical CoM acceleration with")
+    print("F/m - g, both 6 Hz low-passed, on wrench-complete frames; mid-flight |a + g| / g in %.")
+    print()
+    names = list(VARIANTS)
     print(
-        "| trial | mass kg (source) | complete % | corr com / kin | RMS m/s² com / kin "
-        "| max abs(com-kin) mm | mid-flight % g com / kin |"
+        "| trial | mass kg (source) | complete % | "
+        + " | ".join(names)
+        + " | mid-flight % g "
+        + " / ".join(names)
+        + " |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|" + "---|" * len(names) + "---|")
     for path in sorted(DATA.glob("*.c3d")):
+        rows = {}
         try:
-            r = evaluate(path, options)
+            for name, settings in VARIANTS.items():
+                rows[name] = evaluate(path, Options(**settings))
         except ComfusionError as error:
-            print(f"| {path.name} | fails: {error.cause} | | | | | |")
+            print(f"| {path.name} | fails: {error.cause} |" + " |" * (len(names) + 2))
             continue
+        first = rows["auto"]
+        cells = [f"{_fmt(r['com_corr'], '.3f')} ({_fmt(r['com_rms'])})" for r in rows.values()]
+        flights = [_fmt(r["com_flight"], ".1f") for r in rows.values()]
         print(
-            f"| {r['trial']} | {_fmt(r['mass'], '.1f')} ({r['source']}) | "
-            f"{r['complete_pct']:.0f} | {_fmt(r['com_corr'])} / {_fmt(r['kin_corr'])} | "
-            f"{_fmt(r['com_rms'])} / {_fmt(r['kin_rms'])} | {_fmt(r['max_diff_mm'], '.1f')} | "
-            f"{_fmt(r['com_flight'], '.1f')} / {_fmt(r['kin_flight'], '.1f')} |"
+            f"| {path.name} | {_fmt(first['mass'], '.1f')} ({first['source']}) | "
+            f"{first['complete_pct']:.0f} | "
+            + " | ".join(cells)
+            + " | "
+            + " / ".join(flights)
+            + " |"
         )
 
 

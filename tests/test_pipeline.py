@@ -89,10 +89,14 @@ def test_overground_gain_on_complete_frames_over_seeds():
 def test_running_flight_is_ballistic_and_touchdowns_have_no_spikes():
     path, truth = simulated("treadmill-run", 6.0, seed=25)
     est = run(path)
-    flying = ~(est.contact | ~est.wrench_complete)
-    assert flying.any()
-    error = mid_flight_acceleration_error(est.com[:, 2], est.point_rate_hz, ~flying)
-    kin_error = mid_flight_acceleration_error(est.kin[:, 2], est.point_rate_hz, ~flying)
+    assert (~est.contact & est.wrench_complete).any()
+    fs = est.point_rate_hz
+    error = mid_flight_acceleration_error(
+        est.com[:, 2], fs, est.contact, complete=est.wrench_complete
+    )
+    kin_error = mid_flight_acceleration_error(
+        est.kin[:, 2], fs, est.contact, complete=est.wrench_complete
+    )
     assert error is not None and error < kin_error
     # no spike at touch-down/take-off: the fused-minus-truth error changes smoothly
     e = est.com - truth_com(truth)[: est.n_frames]
@@ -189,8 +193,9 @@ def test_real_trials_that_cannot_run_say_why(name, fragment):
 def test_real_jump_mid_flight_acceleration():
     path = shared_file("c3dorg_mac_sample_jump2.c3d")
     est = run(path)
-    flying = ~(est.contact | ~est.wrench_complete)
-    fused = mid_flight_acceleration_error(est.com[:, 2], est.point_rate_hz, ~flying)
+    fused = mid_flight_acceleration_error(
+        est.com[:, 2], est.point_rate_hz, est.contact, complete=est.wrench_complete
+    )
     assert fused is not None and fused < 3.0
 
 
