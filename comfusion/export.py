@@ -81,37 +81,63 @@ def atomic_path(destination: Path, suffix: str = ".part") -> Iterator[Path]:
         raise
 
 
+def _columns(estimate: Estimate) -> list[tuple[str, np.ndarray, int | None]]:
+    """(name, values, decimals) of every output column in contract order (decimals None for
+    integers), then the filtered contributions when they were computed."""
+    columns: list[tuple[str, np.ndarray, int | None]] = [
+        ("frame", estimate.frame.astype(np.int64), None),
+        ("time", np.asarray(estimate.time, dtype=float), 6),
+    ]
+    for name in ("com", "kin", "cp", "acc", "grf", "cop"):
+        values = getattr(estimate, name)
+        for axis, column in zip("xyz", values.T, strict=True):
+            columns.append((f"{name}_{axis}", column, _DECIMALS[name]))
+    columns.append(("contact", estimate.contact.astype(np.int8), None))
+    columns.append(("wrench_complete", estimate.wrench_complete.astype(np.int8), None))
+    for name, values in (estimate.components or {}).items():
+        for axis, column in zip("xyz", values.T, strict=True):
+            columns.append((f"{name}_{axis}", column, _DECIMALS["part"]))
+    return columns
+
+
 def estimate_table(estimate: Estimate):
     """The estimate as a pandas DataFrame with the contract's columns in order (then the
     filtered contributions when they were computed)."""
     import pandas as pd
 
-    columns: dict[str, np.ndarray] = {
-        "frame": estimate.frame.astype(np.int64),
-        "time": np.round(estimate.time, 6),
-    }
-    for name in ("com", "kin", "cp", "acc", "grf", "cop"):
-        values = np.round(getattr(estimate, name), _DECIMALS[name])
-        for axis, column in zip("xyz", values.T, strict=True):
-            columns[f"{name}_{axis}"] = column
-    columns["contact"] = estimate.contact.astype(np.int8)
-    columns["wrench_complete"] = estimate.wrench_complete.astype(np.int8)
-    for name, values in (estimate.components or {}).items():
-        for axis, column in zip("xyz", np.round(values, _DECIMALS["part"]).T, strict=True):
-            columns[f"{name}_{axis}"] = column
-    return pd.DataFrame(columns)
+    return pd.DataFrame(
+        {
+            name: values if decimals is None else np.round(values, decimals)
+            for name, values, decimals in _columns(estimate)
+        }
+    )
+
+
+def _csv_text(estimate: Estimate) -> str:
+    """The CSV as text: fixed decimals per quantity, NaN as ``NaN`` (one formatting pass over
+    the rows; several times faster than pandas and without its import)."""
+    columns = _columns(estimate)
+    header = ",".join(name for name, _, _ in columns)
+    row = ",".join("%d" if decimals is None else f"%.{decimals}f" for _, _, decimals in columns)
+    data = np.column_stack([values.astype(float) for _, values, _ in columns])
+    rows = [row % tuple(line) for line in data.tolist()]  # "%d" takes the integral floats
+    # "%f" writes nan (and -nan); digits never contain those letters
+    text = "\n".join(rows).replace("-nan", "NaN").replace("nan", "NaN")
+    return header + "\n" + text + ("\n" if rows else "")
 
 
 def write_csv(estimate: Estimate, destination: str | Path) -> None:
     """Write the CSV of the output contract to ``destination`` (atomically) or ``-`` (stdout).
 
-    NaN is written as ``NaN`` (pandas, MATLAB's readtable and R read it as missing)."""
-    table = estimate_table(estimate)
+    Positions in m with 6 decimals (1 µm), accelerations with 5, forces with 3; NaN is written as
+    ``NaN`` (pandas, MATLAB's readtable and R read it as missing)."""
+    text = _csv_text(estimate)
     if str(destination) == "-":
-        table.to_csv(sys.stdout, index=False, na_rep="NaN", lineterminator="\n")
+        sys.stdout.write(text)
+        sys.stdout.flush()
         return
     with atomic_path(Path(destination)) as temporary:
-        table.to_csv(temporary, index=False, na_rep="NaN", lineterminator="\n")
+        temporary.write_text(text)
 
 
 def file_sha256(path: str | Path) -> str:
@@ -289,6 +315,7 @@ def write_estimate(estimate: Estimate, output: Path | None, fmt: str, fingerprin
     if output is None:
         write_csv(estimate, "-")
         return
+    output = Path(output)
     if fmt == "csv":
         write_csv(estimate, output)
     elif fmt == "c3d":

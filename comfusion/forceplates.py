@@ -400,11 +400,11 @@ def resample_to_points(
 def saturated_samples(signals: np.ndarray, rate_hz: float) -> np.ndarray:
     """(n,) bool: samples where some channel is clipped at an amplifier rail, or not finite.
 
-    Clipping shows as a run of identical values at the channel's extreme, far from its median,
-    reached steeply (the samples just before the run are more than 1 % of the channel's range
-    away) and lasting at least 5 samples and 5 ms. A slow peak sampled by a coarse converter
-    repeats values too, but approaches them gently, and an unloaded plate reading exactly zero
-    sits at its median.
+    Clipping shows as a run of at least 5 samples (and 5 ms) of identical values at the
+    channel's extreme, where the signal next to the run moves by more than 3 converter steps per
+    sample (the step: the smallest gap between the channel's distinct values). A slow peak sampled
+    by a coarse converter repeats values too, but its neighbours move by a step or so; an
+    unloaded plate reading exactly zero, or a channel sitting at its median, is not clipped.
     """
     flags = ~np.all(np.isfinite(signals), axis=1)
     shortest = max(5, round(0.005 * rate_hz))
@@ -413,15 +413,18 @@ def saturated_samples(signals: np.ndarray, rate_hz: float) -> np.ndarray:
         if finite.size < shortest:
             continue
         lo, hi, median = finite.min(), finite.max(), np.median(finite)
-        span = hi - lo
-        if span <= 0:
+        if hi <= lo:
             continue
+        step = np.diff(np.unique(finite)).min()
         for extreme in (lo, hi):
-            if abs(extreme - median) < 0.5 * span:
+            if extreme == 0.0 or extreme == median:
                 continue
             for start, stop in _runs(channel == extreme):
-                before = channel[max(0, start - 3) : start]
-                steep = before.size > 0 and np.all(np.abs(before - extreme) > 0.01 * span)
-                if stop - start >= shortest and steep:
+                if stop - start < shortest:
+                    continue
+                around = np.concatenate(
+                    [channel[max(0, start - 3) : start], channel[stop : stop + 3]]
+                )
+                if around.size >= 2 and np.nanmax(np.abs(np.diff(around))) > 3 * step:
                     flags[start:stop] = True
     return flags

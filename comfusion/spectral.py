@@ -504,22 +504,38 @@ def choose_crossovers(
     f2_grid = f2_grid[f2_grid >= lowest] if np.any(f2_grid >= lowest) else f2_grid[-1:]
     grid, df = _analysis_grid(spectra)
     s_k, s_p, s_a = _spectra_at(spectra, grid)
+    g = _tustin_power(grid, fs, f1_grid, 4)  # |D^2 H2|^2, (n1, F)
+    h = _tustin_power(grid, fs, f2_grid, 0)  # |H3|^2, (n2, F)
     best = np.full((3, 2), np.nan)
     rms = np.full(3, np.nan)
-    cache: dict[tuple[float, float], tuple[np.ndarray, ...]] = {}
     for axis in range(3):
-        along_up = not np.all(np.isfinite(s_p[:, axis]))
-        best_value = np.inf
-        for f1 in f1_grid:
-            for f2 in [f1 / 10.0] if along_up else f2_grid[f2_grid < f1 / 2.0]:
-                key = (float(f1), float(f2))
-                if key not in cache:
-                    cache[key] = _paper_weights(f1, f2, fs, grid)
-                value = _expected_error(cache[key], (s_k[:, axis], s_p[:, axis], s_a[:, axis]), df)
-                if value < best_value:
-                    best_value, best[axis] = value, (f1, f2)
-        rms[axis] = math.sqrt(best_value)
+        sk, sp, sa = s_k[:, axis] * df, s_p[:, axis] * df, s_a[:, axis] * df
+        if not np.all(np.isfinite(sp)):  # along up cp is kin: only f1 matters
+            error = ((1.0 - g) ** 2) @ sk + g**2 @ sa
+            i = int(np.argmin(error))
+            best[axis], rms[axis] = (f1_grid[i], f1_grid[i] / 10.0), math.sqrt(error[i])
+            continue
+        # (1 - g_i - h_j)^2 s_k + h_j^2 s_p + g_i^2 s_a summed over frequency, for every pair
+        error = (
+            sk.sum()
+            + ((g**2 - 2 * g) @ sk + g**2 @ sa)[:, None]
+            + ((h**2 - 2 * h) @ sk + h**2 @ sp)[None, :]
+            + 2 * (g * sk) @ h.T
+        )
+        error[f2_grid[None, :] >= f1_grid[:, None] / 2.0] = np.inf
+        i, j = np.unravel_index(int(np.argmin(error)), error.shape)
+        best[axis], rms[axis] = (f1_grid[i], f2_grid[j]), math.sqrt(error[i, j])
     return best, rms
+
+
+def _tustin_power(freqs: np.ndarray, fs: float, crossovers: np.ndarray, power: int) -> np.ndarray:
+    """|response|^2 of the paper's Tustin-discretised filters at ``freqs`` for each crossover:
+    power 4 gives |D^2 H2|^2 = (W t)^4 / (1 + (W t)^2)^2, power 0 gives |H3|^2 =
+    1 / (1 + (W t)^2)^2, with W = 2 fs tan(pi f / fs) and t = 1 / (2 pi crossover).
+    (n_crossovers, n_freqs); the same values ComplementaryDesign.zero_phase_weights returns."""
+    omega = 2.0 * fs * np.tan(np.pi * np.minimum(freqs, np.nextafter(fs / 2.0, 0.0)) / fs)
+    x = (omega[None, :] / (2.0 * np.pi * np.asarray(crossovers, dtype=float)[:, None])) ** 2
+    return x ** (power // 2) / (1.0 + x) ** 2
 
 
 def effective_crossovers(weights: FusionWeights) -> np.ndarray:

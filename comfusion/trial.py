@@ -545,6 +545,16 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
     analog_rate = point_rate * samples_per_frame
     analog_rate_param = _first_number(params, "ANALOG", "RATE")
     plate_error = None
+    if layout.analog_per_frame and samples_per_frame != layout.analog_samples_per_frame:
+        # ezc3d steps through the data section with ANALOG:RATE / POINT:RATE samples per frame;
+        # when that disagrees with the header, every frame after the first is misread.
+        ratio = f"{analog_rate_param / point_rate:g}" if analog_rate_param else "unknown"
+        raise ComfusionError(
+            f"inconsistent analog layout: the header stores {layout.analog_samples_per_frame} "
+            f"analog samples per frame but ANALOG:RATE / POINT:RATE is {ratio}, so ezc3d reads "
+            "the frames with the wrong stride (fix ANALOG:RATE to a whole multiple of "
+            "POINT:RATE matching the header)"
+        )
     if n_channels and analog_rate_param and samples_per_frame:
         declared_ratio = analog_rate_param / point_rate
         if layout.analog_samples_per_frame != samples_per_frame or not math.isclose(

@@ -325,7 +325,11 @@ def test_real_trials_agree_with_ezc3d(path):
     except what the README explains (types ezc3d refuses; the Kistler CoP-corrected moment)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        trial = read_trial(path)
+        try:
+            trial = read_trial(path)
+        except ComfusionError as error:  # the evart sample: ezc3d misreads its frames (README)
+            assert "inconsistent analog layout" in str(error)
+            return
     if not trial.plates:
         assert trial.plate_error, "a trial without plates says why"
         return

@@ -181,7 +181,7 @@ def test_real_trials_run_and_stay_within_a_few_cm_of_kin(name, markerset):
 
 @pytest.mark.parametrize(
     "name, fragment",
-    [("c3dorg_type4.c3d", "marker set"), ("c3dorg_evart_badfp.c3d", "force plates cannot")],
+    [("c3dorg_type4.c3d", "marker set"), ("c3dorg_evart_badfp.c3d", "inconsistent analog layout")],
 )
 def test_real_trials_that_cannot_run_say_why(name, fragment):
     path = shared_file(name)

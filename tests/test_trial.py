@@ -176,6 +176,12 @@ def test_real_trials_read(shared_data):
     for path in shared_trials():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            if path.name == "c3dorg_evart_badfp.c3d":
+                # ANALOG:RATE (1000 Hz) disagrees with the header's 17 samples per 60 Hz frame:
+                # ezc3d reads every frame after the first with the wrong stride
+                with pytest.raises(ComfusionError, match="inconsistent analog layout"):
+                    read_trial(path)
+                continue
             trial = read_trial(path)
         assert trial.n_frames > 0 and trial.points.shape[2] == 3
         finite = trial.points[np.isfinite(trial.points)]

@@ -1,0 +1,425 @@
+"""Numerical robustness (issue #7 part 4): a ten-minute trial in bounded memory, analog and point
+rates that are not whole multiples, plates that saturate, and a trial that starts in flight.
+
+Trials come from ``comfusion.simulate``; long and cut trials are derived from a short simulation
+by tiling or slicing every time series of the ``Simulation`` (treadmill walking with the stride
+period dividing the simulated duration is periodic, so the tiled trial has no seams).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from c3d_factory import patch_parameter
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from comfusion.errors import ComfusionError
+from comfusion.forceplates import resample_to_points, saturated_samples
+from comfusion.pipeline import GRAVITY, Options, estimate
+from comfusion.simulate import Simulation, SimulationConfig, simulate, write_simulation
+from comfusion.trial import read_trial
+
+# ----------------------------------------------------------------------------------------------
+# Deriving trials from a simulation
+
+
+def _retime(sim: Simulation, frames: np.ndarray) -> Simulation:
+    """The simulation restricted to (or repeated over) the point frames ``frames`` (int indices):
+    every point-rate array is indexed by ``frames`` and every analog-rate array by the samples of
+    those frames. Events are dropped (the pipeline does not read them)."""
+    ratio, n_frames, n_analog = sim.ratio, sim.n_frames, len(sim.force)
+    samples = (frames[:, None] * ratio + np.arange(ratio)).ravel()
+
+    def pick(value):
+        if isinstance(value, np.ndarray) and value.ndim and value.shape[0] == n_analog:
+            return value[samples]
+        if isinstance(value, np.ndarray) and value.ndim and value.shape[0] == n_frames:
+            return value[frames]
+        return value
+
+    fields = {f.name: pick(getattr(sim, f.name)) for f in dataclasses.fields(sim)}
+    fields["plates"] = tuple(
+        dataclasses.replace(p, **{f.name: pick(getattr(p, f.name)) for f in dataclasses.fields(p)})
+        for p in sim.plates
+    )
+    fields["events"] = ()
+    duration = len(frames) / sim.config.point_rate_hz
+    fields["config"] = dataclasses.replace(sim.config, duration_s=duration)
+    return dataclasses.replace(sim, **fields)
+
+
+def _with_channel(sim: Simulation, plate: int, channel: int, values: np.ndarray) -> Simulation:
+    """The simulation with one analog channel (in its file units) replaced."""
+    signals = sim.plates[plate].signals.copy()
+    signals[:, channel] = values
+    plates = list(sim.plates)
+    plates[plate] = dataclasses.replace(plates[plate], signals=signals)
+    return dataclasses.replace(sim, plates=tuple(plates))
+
+
+def _write(sim: Simulation, path: Path) -> Path:
+    return write_simulation(sim, path)[0]
+
+
+def _quiet_estimate(path: Path, options: Options | None = None):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return estimate(path, options)
+
+
+@pytest.fixture(scope="module")
+def walk() -> Simulation:
+    """Six seconds of treadmill walking on two plates (1 kHz analog, 100 Hz points)."""
+    return simulate(SimulationConfig(duration_s=6.0, seed=2))
+
+
+# ----------------------------------------------------------------------------------------------
+# A ten-minute trial
+
+# Fresh interpreter: the high-water mark of its own memory before and after one estimate (on
+# Linux VmHWM; ru_maxrss would keep the parent's peak from before the exec).
+_MEMORY_CHILD = r"""
+import json, resource, sys, warnings
+
+def peak_mb():
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    if sys.platform == "darwin":
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+    return None
+
+import numpy as np, scipy.interpolate, scipy.signal, ezc3d
+import comfusion.body, comfusion.filters
+from comfusion.pipeline import estimate
+base = peak_mb()
+warnings.simplefilter("ignore")
+result = estimate(sys.argv[1])
+peak = peak_mb()
+print(json.dumps({
+    "growth_mb": None if base is None else peak - base,
+    "frames": result.n_frames,
+    "finite": bool(np.all(np.isfinite(result.com))),
+    "max_com_minus_kin_m": float(np.max(np.linalg.norm(result.com - result.kin, axis=1))),
+    "complete_fraction": float(np.mean(result.wrench_complete)),
+}))
+"""
+
+
+@pytest.mark.slow
+def test_ten_minute_trial_runs_in_memory_bounded_by_the_file_size(tmp_path):
+    # Two strides (step frequency 2 Hz: a 1 s stride) tiled 300 times: 600 s, 60 000 frames,
+    # 600 000 analog samples per channel.
+    stride_pair = simulate(SimulationConfig(duration_s=2.0, step_frequency_hz=2.0, seed=5))
+    frames = np.tile(np.arange(stride_pair.n_frames), 300)
+    path = _write(_retime(stride_pair, frames), tmp_path / "ten_minutes.c3d")
+    file_mb = path.stat().st_size / 2**20
+    done = subprocess.run(
+        [sys.executable, "-c", _MEMORY_CHILD, str(path)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["frames"] == 60_000
+    assert report["finite"]
+    assert report["complete_fraction"] > 0.95
+    assert report["max_com_minus_kin_m"] < 0.05
+    if report["growth_mb"] is None:
+        pytest.skip("no way to read this platform's peak memory")
+    # Raw C3D data are 4-byte floats; every float64 working copy at the analog rate costs about
+    # twice its share of the file. 30x leaves room for ezc3d's own copy and the pipeline's
+    # intermediates while catching anything quadratic or any per-sample Python object.
+    assert report["growth_mb"] < 30 * file_mb, (report, file_mb)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="_c3dwrite.write_c3d (via ezc3d add_event) writes more than 255 events into a file "
+    "that ezc3d cannot read back: a walk longer than about 70 s has more foot events than one "
+    "C3D parameter dimension (a byte) can count",
+)
+def test_a_long_simulated_trial_with_many_events_can_be_read_back(walk, tmp_path):
+    # 300 foot events: what a 83 s simulated walk carries (1.8 steps/s, strike and off each).
+    times = np.arange(300) * 0.02
+    events = tuple(("Foot Strike", "Left" if i % 2 else "Right", t) for i, t in enumerate(times))
+    path = _write(dataclasses.replace(walk, events=events), tmp_path / "many_events.c3d")
+    trial = read_trial(path)
+    assert trial.n_frames == walk.n_frames
+
+
+# ----------------------------------------------------------------------------------------------
+# Analog and point rates that are not whole multiples
+
+
+def test_simulator_refuses_an_analog_rate_that_is_not_a_multiple():
+    with pytest.raises(ComfusionError, match="whole multiple"):
+        simulate(SimulationConfig(point_rate_hz=120.0, analog_rate_hz=1000.0))
+
+
+@pytest.fixture(scope="module")
+def short_walk_file(walk, tmp_path_factory) -> Path:
+    """Two seconds of the walk: 200 frames, 10 analog samples per frame."""
+    return _write(_retime(walk, np.arange(200)), tmp_path_factory.mktemp("rates") / "rates.c3d")
+
+
+def _patched_copy(source: Path, folder: Path, analog_rate: float) -> Path:
+    path = folder / f"analog_rate_{analog_rate:g}.c3d"
+    path.write_bytes(source.read_bytes())
+    patch_parameter(path, "ANALOG", "RATE", [analog_rate])
+    return path
+
+
+def test_analog_rate_not_a_multiple_of_the_point_rate_is_a_clear_error(short_walk_file, tmp_path):
+    # The file stores 10 analog samples per frame; its ANALOG:RATE says 1050 Hz over 100 Hz
+    # points (10.5 per frame): the analog samples cannot be placed in time.
+    reference = _quiet_estimate(short_walk_file, Options(method="kinematic"))
+    path = _patched_copy(short_walk_file, tmp_path, 1050.0)
+    trial = read_trial(path)
+    assert trial.plates == ()
+    assert "ANALOG:RATE 1050" in trial.plate_error
+    with pytest.raises(ComfusionError, match="analog layout is inconsistent") as raised:
+        _quiet_estimate(path)
+    assert str(path) in str(raised.value)
+    # The markers are intact: kinematics alone still works, and gives the same CoM.
+    kinematic = _quiet_estimate(path, Options(method="kinematic"))
+    np.testing.assert_allclose(kinematic.com, reference.com, atol=1e-9)
+
+
+@pytest.mark.parametrize("analog_rate", [1200.0, 900.0])
+def test_analog_rate_of_another_whole_multiple_is_an_error_even_for_kinematics(
+    short_walk_file, tmp_path, analog_rate
+):
+    path = _patched_copy(short_walk_file, tmp_path, analog_rate)
+    with pytest.raises(ComfusionError, match="analog"):
+        _quiet_estimate(path, Options(method="kinematic"))
+
+
+def _analytic(t: np.ndarray, point_rate: float) -> np.ndarray:
+    """A band-limited test signal well below the point Nyquist frequency."""
+    return 3.0 * np.sin(2 * np.pi * 2.3 * t + 0.4) + np.cos(2 * np.pi * 0.17 * point_rate * t)
+
+
+def _resampling_error(analog_rate: float, point_rate: float, duration_s: float = 4.0):
+    """|resampled - analytic| at the point frames; the analog input also carries a tone above
+    the point Nyquist frequency that must not alias into the result."""
+    n_analog = round(duration_s * analog_rate)
+    n_frames = int(np.floor((n_analog - 1) * point_rate / analog_rate)) + 1
+    t_analog = np.arange(n_analog) / analog_rate
+    t_point = np.arange(n_frames) / point_rate
+    alias_tone = 2.0 * np.sin(2 * np.pi * 0.3 * analog_rate * t_analog)  # > point Nyquist
+    signal = _analytic(t_analog, point_rate) + alias_tone
+    resampled = resample_to_points(signal, analog_rate, point_rate, n_frames)
+    assert resampled.shape == (n_frames,)
+    return np.abs(resampled - _analytic(t_point, point_rate))
+
+
+@pytest.mark.parametrize(
+    ("analog_rate", "point_rate"),
+    [(1000, 120), (1000, 150), (2000, 148), (1000, 119.88), (1200, 100.1), (1000, 100)],
+)
+def test_resampling_at_non_integer_ratios_matches_the_analytic_signal(analog_rate, point_rate):
+    error = _resampling_error(analog_rate, point_rate)
+    amplitude = 4.0
+    # Interior: the polyphase filter is exact to well under 1 % (no delay, no aliasing).
+    assert error[3:-8].max() < 0.01 * amplitude
+    # The first and last few frames see the filter's edge transient; it must stay bounded.
+    assert error.max() < 0.1 * amplitude
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    analog_rate=st.sampled_from([600.0, 960.0, 1000.0, 1080.0, 1200.0, 2000.0, 2400.0]),
+    point_rate=st.sampled_from([50.0, 59.94, 60.0, 100.0, 120.0, 148.0, 150.0, 200.0, 250.0]),
+)
+def test_resampling_is_accurate_for_any_rate_pair(analog_rate, point_rate):
+    error = _resampling_error(analog_rate, point_rate, duration_s=3.0)
+    assert error[3:-8].max() < 0.04
+
+
+@pytest.mark.parametrize(("analog_rate", "point_rate"), [(1000, 120), (1000, 150), (2000, 148)])
+def test_resampling_marks_only_frames_near_a_gap(analog_rate, point_rate):
+    duration_s, gap_s = 4.0, 2.0
+    n_analog = round(duration_s * analog_rate)
+    n_frames = int(np.floor((n_analog - 1) * point_rate / analog_rate)) + 1
+    t_analog = np.arange(n_analog) / analog_rate
+    t_point = np.arange(n_frames) / point_rate
+    signal = np.column_stack([_analytic(t_analog, point_rate), np.cos(2 * np.pi * t_analog)])
+    start = round(gap_s * analog_rate)
+    signal[start : start + 5, 0] = np.nan  # 5 samples missing in one column
+    resampled = resample_to_points(signal, analog_rate, point_rate, n_frames)
+    missing = np.isnan(resampled).any(axis=1)
+    assert missing[np.argmin(np.abs(t_point - gap_s))]  # the frame at the gap
+    assert np.all(np.abs(t_point[missing] - gap_s) < 0.15)  # and only frames near it
+    kept = ~missing
+    kept[:3] = kept[-8:] = False
+    error = np.abs(resampled[kept, 0] - _analytic(t_point[kept], point_rate))
+    assert error.max() < 0.01 * 4.0
+
+
+def test_resampling_refuses_to_invent_frames():
+    with pytest.raises(ComfusionError, match="cover"):
+        resample_to_points(np.zeros((1000, 3)), 1000.0, 120.0, 130)
+
+
+# ----------------------------------------------------------------------------------------------
+# Plates that saturate
+
+FZ = 2  # channel index of Fz1 in plate 1 (Fx1, Fy1, Fz1, Mx1, My1, Mz1), N
+RAIL_CASES = ("step to the rail", "signal crossing the rail")
+
+
+def _clipped(walk: Simulation, how: str) -> tuple[Simulation, np.ndarray]:
+    """Plate 1's Fz channel clipped at an amplifier rail; also the clipped analog samples.
+
+    "step to the rail": 60 ms around the highest load read the rail, beyond anything the plate
+    measured (an overload that drives the amplifier into its rail at once). "signal crossing the
+    rail": the rail sits at 85 % of the peak load, so every stance's peak is cut off flat and
+    the signal runs into the rail at its own slope (an amplifier range set too low)."""
+    fz = walk.plates[0].signals[:, FZ]  # reaction on the subject in plate axes: load < 0
+    if how == "step to the rail":
+        peak = int(np.argmin(fz))
+        clipped = np.zeros(len(fz), dtype=bool)
+        clipped[peak - 30 : peak + 30] = True
+        values = np.where(clipped, 1.2 * fz.min(), fz)
+    else:
+        rail = 0.85 * fz.min()
+        clipped = fz < rail
+        values = np.maximum(fz, rail)
+    return _with_channel(walk, 0, FZ, values), clipped
+
+
+def _frames_of(samples: np.ndarray, ratio: int) -> np.ndarray:
+    """Point frames (bool) whose analog samples include a flagged one."""
+    return samples[: len(samples) // ratio * ratio].reshape(-1, ratio).any(axis=1)
+
+
+@pytest.fixture(scope="module")
+def clipped_estimates(walk, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("saturation")
+    out = {}
+    for how in RAIL_CASES:
+        sim, clipped = _clipped(walk, how)
+        path = _write(sim, folder / f"{how.replace(' ', '_')}.c3d")
+        out[how] = (sim, clipped, _quiet_estimate(path))
+    return out
+
+
+def test_a_step_to_the_rail_is_detected_as_saturation(walk):
+    sim, clipped = _clipped(walk, "step to the rail")
+    plate = sim.plates[0]
+    flags = saturated_samples(plate.signals * plate.channel_scale, walk.config.analog_rate_hz)
+    np.testing.assert_array_equal(flags, clipped)
+
+
+def test_a_signal_crossing_the_rail_is_detected_as_saturation(walk):
+    sim, clipped = _clipped(walk, "signal crossing the rail")
+    plate = sim.plates[0]
+    flags = saturated_samples(plate.signals * plate.channel_scale, walk.config.analog_rate_hz)
+    assert flags[clipped].mean() > 0.9
+    assert flags[~clipped].mean() < 0.01
+
+
+def test_a_coarse_converter_peak_is_not_saturation(walk):
+    # 12-bit converters over +-5 kN (forces) and +-2 kN·m (moments, file unit N·mm).
+    plate = walk.plates[0]
+    step = np.array([1e4, 1e4, 1e4, 4e6, 4e6, 4e6]) / 2**12
+    quantised = np.round(plate.signals / step) * step
+    flags = saturated_samples(quantised * plate.channel_scale, walk.config.analog_rate_hz)
+    assert not flags.any()
+
+
+def test_frames_at_a_rail_step_are_not_wrench_complete(clipped_estimates, walk):
+    sim, clipped, result = clipped_estimates["step to the rail"]
+    at_rail = _frames_of(clipped, sim.ratio)
+    assert at_rail.sum() >= 5
+    assert not result.wrench_complete[at_rail].any()
+    assert result.wrench_complete.mean() > 0.8  # the rest of the trial keeps its wrench
+
+
+def test_frames_at_a_crossed_rail_are_not_wrench_complete(clipped_estimates):
+    sim, clipped, result = clipped_estimates["signal crossing the rail"]
+    at_rail = _frames_of(clipped, sim.ratio)
+    assert at_rail.sum() >= 20
+    assert not result.wrench_complete[at_rail].any()
+
+
+@pytest.mark.parametrize("how", RAIL_CASES)
+def test_estimate_at_a_saturated_plate_stays_near_kin(clipped_estimates, how):
+    sim, clipped, result = clipped_estimates[how]
+    at_rail = _frames_of(clipped, sim.ratio)
+    kin_defined = np.all(np.isfinite(result.kin), axis=1)
+    assert np.all(np.isfinite(result.com[kin_defined]))
+    distance = np.linalg.norm(result.com - result.kin, axis=1)
+    assert distance[at_rail].max() < 0.03
+    truth = sim.at_frames(sim.com)
+    assert np.linalg.norm(result.com - truth, axis=1)[at_rail].max() < 0.06
+
+
+# ----------------------------------------------------------------------------------------------
+# A trial that starts in flight
+
+
+def _cut_in_flight(run: Simulation) -> Simulation:
+    """The running trial from the middle of its second flight phase on."""
+    in_flight = ~run.at_frames(run.contact).any(axis=1)
+    edges = np.flatnonzero(np.diff(np.r_[0, in_flight.astype(np.int8), 0]))
+    starts, stops = edges[0::2], edges[1::2]
+    middle = (starts[1] + stops[1]) // 2
+    cut = _retime(run, np.arange(middle, run.n_frames))
+    assert not cut.at_frames(cut.contact)[0].any()
+    return cut
+
+
+@pytest.fixture(scope="module")
+def flight_start(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("flight")
+    out = {}
+    for with_mass in (True, False):
+        run = simulate(
+            SimulationConfig(
+                scenario="treadmill-run", duration_s=4.0, seed=3, write_processing=with_mass
+            )
+        )
+        cut = _cut_in_flight(run)
+        out[with_mass] = (cut, _write(cut, folder / f"flight_start_{with_mass}.c3d"))
+    return out
+
+
+@pytest.mark.parametrize("method", ["complementary", "kalman", "masuya"])
+@pytest.mark.parametrize("mode", ["zero-phase", "causal"])
+def test_trial_starting_in_flight(flight_start, method, mode):
+    sim, path = flight_start[True]
+    result = _quiet_estimate(path, Options(method=method, mode=mode))
+    fs = result.point_rate_hz
+    assert np.all(np.isfinite(result.com))
+    # The plates see the flight at the start: no contact, the CoM falls at g.
+    first = slice(0, 3)
+    assert not result.contact[first].any()
+    np.testing.assert_allclose(result.acc[first, 2], -GRAVITY, atol=0.5)
+    assert np.linalg.norm(result.com - result.kin, axis=1).max() < 0.04
+    # No start-up transient: after removing the estimator's steady bias, the error in the
+    # first 0.3 s is no larger than anywhere after the first 0.5 s.
+    error = result.com - sim.at_frames(sim.com)
+    head, rest = round(0.3 * fs), round(0.5 * fs)
+    deviation = np.linalg.norm(error - np.median(error[rest:], axis=0), axis=1)
+    assert deviation[:head].max() <= 1.25 * deviation[rest:].max() + 0.002
+
+
+def test_trial_starting_in_flight_finds_the_body_mass_itself(flight_start):
+    sim, path = flight_start[False]
+    result = _quiet_estimate(path)
+    assert result.mass_source == "trial vertical impulse"
+    assert result.mass_kg == pytest.approx(sim.config.body_mass_kg, rel=0.02)
+    assert np.all(np.isfinite(result.com))
+    assert np.linalg.norm(result.com - result.kin, axis=1).max() < 0.04
