@@ -412,12 +412,16 @@ def saturated_samples(signals: np.ndarray, rate_hz: float) -> np.ndarray:
         finite = channel[np.isfinite(channel)]
         if finite.size < shortest:
             continue
-        lo, hi, median = finite.min(), finite.max(), np.median(finite)
-        if hi <= lo:
-            continue
+        lo, hi = finite.min(), finite.max()
+        candidates = [
+            e for e in (lo, hi) if e != 0.0 and np.count_nonzero(channel == e) >= shortest
+        ]
+        if hi <= lo or not candidates:
+            continue  # the common case: no value repeats at an extreme, nothing to sort
+        median = np.median(finite)
         step = np.diff(np.unique(finite)).min()
-        for extreme in (lo, hi):
-            if extreme == 0.0 or extreme == median:
+        for extreme in candidates:
+            if extreme == median:
                 continue
             for start, stop in _runs(channel == extreme):
                 if stop - start < shortest:
