@@ -56,10 +56,6 @@ from typing import Any
 
 import numpy as np
 
-# A C3D parameter dimension is one byte: more than 255 events make ezc3d write a file it cannot
-# read back. The pipeline does not use events, so longer simulated trials keep the first 255.
-MAX_EVENTS = 255
-
 TARGETS = {
     "post_read_over_floor": "< 1 (the processing after the read costs less than the read)",
     "jobs2_speedup": ">= 1.7 (--jobs 2 over --jobs 1)",
@@ -145,8 +141,6 @@ def make_trial(folder: Path, duration_s: float, seed: int = 0) -> Path:
     if path.exists():
         return path
     simulation = simulate(SimulationConfig(duration_s=duration_s, seed=seed))
-    if len(simulation.events) > MAX_EVENTS:
-        simulation = dataclasses.replace(simulation, events=simulation.events[:MAX_EVENTS])
     write_simulation(simulation, path)
     return path
 

@@ -67,6 +67,9 @@ CSV_COLUMNS: dict[str, str] = {
 _INT, _FLOAT, _CHAR = 2, 4, -1  # ezc3d parameter type codes
 
 
+_MAX_C3D_EVENTS = 255
+
+
 def output_paths(out_path: str | Path) -> tuple[Path, Path, Path]:
     """``OUT.c3d``, ``OUT.truth.csv``, ``OUT.truth.json`` for ``out_path`` (``.c3d`` optional)."""
     out = Path(out_path)
@@ -192,7 +195,9 @@ def write_c3d(sim: Simulation, path: str | Path) -> Path:
     _parameter(c3d, "MANUFACTURER", "SOFTWARE", ["comfusion simulate"], _CHAR)
     _parameter(c3d, "MANUFACTURER", "VERSION_LABEL", [__version__], _CHAR)
     _parameter(c3d, "TRIAL", "CAMERA_RATE", [float(cfg.point_rate_hz)], _FLOAT)
-    for label, context, time in sim.events:
+    # A C3D parameter dimension is one byte: ezc3d cannot read back more than 255 events, so a
+    # long trial keeps its first 255 in the C3D file (all of them stay in the truth JSON).
+    for label, context, time in sim.events[:_MAX_C3D_EVENTS]:
         c3d.add_event([0.0, float(time)], context=context, label=label, subject=cfg.subject_name)
 
     def write(temporary: Path) -> None:

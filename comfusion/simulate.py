@@ -22,16 +22,20 @@ How the truth is made exact.
   horizontal CoM is the periodic solution of the ZMP equation (eq. 8, angular-momentum term
   included, iterated against the motion) for a CoP reference that rolls heel to toe under the
   stance feet and hands over smoothly in double support; the vertical CoM oscillates at the step
-  frequency. Running: the contact force is designed (polynomial stance pulses, zero in flight)
-  and integrated exactly, so flight is ballistic (c_dd = -g exactly). Standing: slow sway.
+  frequency. Running: the contact force is designed (flat-topped polynomial stance pulses, zero
+  in flight; its line of action meets the floor at a CMP that rolls heel to forefoot) and
+  integrated exactly, so flight is ballistic (c_dd = -g exactly); the feet roll over heel and
+  toes turning (not at rest) at touch-down and toe-off, and the swing follows thigh and knee
+  angle targets from treadmill-running data about the measured hip paths. Standing: slow sway.
 * Pose: trunk, head and arm joint angles are analytic; the legs are solved by inverse
   kinematics from the hip to the designed ankle, and the pelvis is placed (Newton, to 1e-12 m)
   so that the whole-body CoM equals the imposed trajectory at every sample. The mean CoM height
-  is the one that keeps the straightest knee slightly flexed.
+  is the one that keeps the straightest knee (running: the stance knee) slightly flexed.
 * Angular momentum L about the CoM comes from all segments (inertia tensors included) by
-  8th-order central differences at the analog rate. Running adds a whole-body rotation about
-  the CoM, integrated so that L is constant in every flight (L_dot = 0, so the wrench vanishes)
-  and changes in stance at a rate that grows with the vertical load.
+  8th-order central differences at the analog rate. Running designs it (_run_momentum): periodic
+  trunk and arm corrections and the swing's shape, by least squares over one stride, keep L a
+  few kg·m²/s, constant in flight (L_dot = 0, so the wrench vanishes) and, in stance, with the
+  CoP near the CMP and on the sole. The stance feet are never moved: no slip or penetration.
 * Wrench: f = m (c_dd + g), tau = m c x (c_dd + g) + L_dot about the lab origin. It is split over
   the feet in contact (load shares, heel-to-toe CoP, an internal push-apart pair in double
   support) so that the parts add up to the total exactly, and each foot's part goes to the plate
@@ -50,7 +54,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import integrate, interpolate, signal
+from scipy import interpolate, signal
 
 from .errors import ComfusionError
 from .tables import load_table
@@ -162,14 +166,19 @@ _PELVIC_DEPTH_RATIO = 0.67  # ASIS-PSIS depth / inter-ASIS width (Harrington vs 
 _PSIS_HALF_RATIO = 0.20  # half the PSIS separation / inter-ASIS width
 _WALK_HOVER = 0.01  # late-swing foot lift / stature
 _WALK_LIFT = 0.04  # early-swing foot lift / stature
-_RUN_MOMENTUM = "load"  # running L* in stance: "load" (CoP near the foot) or "bridge"
-_RUN_REACH = 0.99  # largest hip-ankle distance / leg length (running)
+_RUN_PULSE_KAPPA = 2.0  # flatness of the running vertical force pulse (see _run_pulse)
+_RUN_ROLL_RATE = (1.5, 2.0)  # _Contact.rate_on, rate_off when running
+# Running foot: heel-strike angle, heel-rise angle at toe-off, fractions of stance at foot flat
+# and at heel off.
+_RUN_FOOT = {"pitch_on_deg": 8.0, "pitch_off_deg": 40.0, "flat": 0.15, "heel_off": 0.6}
+_RUN_REACH = 0.96  # largest hip-ankle distance / leg length in stance at 3 m/s (running)
+_RUN_REACH_PER_SPEED = 0.015  # ... less per m/s faster
 _RUN_DUTY = 0.7  # stance time / step time at 3 m/s
 _WALK_REACH = 0.99  # largest hip-ankle distance / leg length (walking, standing)
 _WALK_SLIDE = 0.008  # heel slip after heel strike / stature
 _WALK_HEEL_OFF = 0.55  # fraction of stance at which the heel rises
 _WALK_COP_START = 0.06  # CoP at foot flat, fraction of the sole from the heel
-_WALK_BOUNCE = 0.017  # vertical CoM amplitude / stature
+_WALK_BOUNCE = 0.013  # vertical CoM amplitude / stature (+-2.3 cm; Gard et al. 2004: 2-2.5 cm)
 _WALK_PITCH_ON = 22.0  # heel-strike foot angle, deg
 _PELVIC_TILT_DEG = 10.0  # anterior tilt of the ASIS-PSIS plane when standing
 # Dumas 2007 appendix (Reed 1999): LJC from mid-ASIS in % of the inter-ASIS width, pelvis SCS.
@@ -214,7 +223,9 @@ class SimulationConfig:
         None, "steps per second; default 1.8 walk, 2.8 run", "Hz"
     )
     step_width_m: float | None = _option(
-        None, "lateral distance of the feet; default 0.075 H walk, 0.04 H run", "m"
+        None,
+        "lateral distance of the feet; default 0.075 H walk, 0.04 H run (0.075 H on 2 belts)",
+        "m",
     )
     gesticulation: float = _option(1.0, "scale of arm, trunk and head motion (0: arms hang still)")
     mass_perturbation: float = _option(
@@ -254,7 +265,8 @@ class SimulationConfig:
     )
     n_plates: int | None = _option(
         None,
-        "plates: treadmill-walk 1 or 2 (2), treadmill-run 1, overground 1-8 (3), standing 1-2 (2)",
+        "plates: treadmill-walk 1 or 2 (2), treadmill-run 1 or 2 (1), overground 1-8 (3), "
+        "standing 1-2 (2)",
     )
     force_noise_n: float = _option(10.0, "SD of the total force noise per axis", "N")
     moment_noise_nm: float = _option(
@@ -291,9 +303,10 @@ class SimulationConfig:
 
 
 def _default_step_width(scenario: str, plates: int) -> float:
-    """Lateral distance of the feet / stature: narrow when running, a little apart standing."""
+    """Lateral distance of the feet / stature: narrow when running (wider on a split belt, so
+    that each foot keeps to its own belt), a little apart standing."""
     if scenario == "treadmill-run":
-        return 0.04
+        return 0.04 if plates == 1 else 0.075
     return 0.10 if scenario == "standing" else 0.075
 
 
@@ -370,7 +383,7 @@ def _validate(cfg: SimulationConfig) -> None:
     if cfg.n_plates is not None:
         allowed = {
             "treadmill-walk": (1, 2),
-            "treadmill-run": (1,),  # a running foot's CoP strays across a belt split
+            "treadmill-run": (1, 2),
             "overground-walk": tuple(range(1, 9)),
             "standing": (1, 2),
         }[cfg.scenario]
@@ -414,7 +427,20 @@ def _unskew(matrix: np.ndarray) -> np.ndarray:
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (3) with broadcasting; np.cross without its axis juggling."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return np.stack(
+        [
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ],
+        axis=-1,
+    )
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
@@ -811,6 +837,51 @@ class _Contact:
     ramp: float  # load hand-over time at both ends (walking double support), s
     slide: float = 0.0  # heel slip after contact, m
     slide_time: float = 0.03  # s
+    # Foot rotation rate at touch-down and at toe-off, in units of the mean rate of the heel
+    # rocker and of the heel rise (running: the foot turns at both ends, with zero angular
+    # acceleration); 0: at rest at both ends (walking).
+    rate_on: float = 0.0
+    rate_off: float = 0.0
+    roll_point: str = "pivot"  # sole point the heel rise turns about: "pivot" or "toe" (running)
+
+
+def _roll(w: np.ndarray, rate: float) -> np.ndarray:
+    """Quintic 0 -> 1 on [0, 1]: zero slope and curvature at 0, slope ``rate`` and zero curvature
+    at 1 (``rate`` = 0: the smoothstep). Monotonic for 0 <= rate <= 2."""
+    w = np.clip(w, 0.0, 1.0)
+    return _smoothstep(w) + rate * w**3 * (-4.0 + 7.0 * w - 3.0 * w * w)
+
+
+def _stance_pitch(c: _Contact, u: np.ndarray) -> np.ndarray:
+    """Foot pitch (rad, toe up > 0) at stance fraction ``u``: heel rocker, flat, heel rise."""
+    w_on = np.clip(u / max(c.flat, 1e-12), 0.0, 1.0)
+    w_off = np.clip((u - c.heel_off) / max(1 - c.heel_off, 1e-12), 0.0, 1.0)
+    rise = c.pitch_on * _roll(1.0 - w_on, c.rate_on)
+    fall = -c.pitch_off * _roll(w_off, c.rate_off)
+    return np.where(u > c.heel_off, fall, np.where(u < c.flat, rise, 0.0))
+
+
+def _stance_end(c: _Contact, body: TrueBody, end: str) -> tuple[np.ndarray, ...]:
+    """The foot at touch-down (``end`` "on") or toe-off ("off") of a contact without heel slide,
+    walkway frame: AJC position, velocity, acceleration (3,) and pitch, its rate and its second
+    derivative (rad, rad/s, rad/s^2), from the stance rolling of _stance_pitch."""
+    sole = _sole(body)
+    dur = c.t_off - c.t_on
+    skew = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # d/dp of _rot(2, p)
+    base = _base(c.yaw)
+    if end == "on":  # heel rocker: pitch_on, turning toe-down at rate_on x the mean rate
+        p, rate = c.pitch_on, -c.rate_on * c.pitch_on / (c.flat * dur)
+        point, local = c.heel, sole["heel"]
+    else:  # heel rise, turning heel-up at rate_off x the mean rate
+        p, rate = -c.pitch_off, -c.rate_off * c.pitch_off / ((1 - c.heel_off) * dur)
+        local = sole[c.roll_point]
+        point = c.heel + base @ (local - sole["heel"])
+    second = 0.0
+    rotation = base @ _rot(2, p)
+    position = point - rotation @ local
+    velocity = -rotation @ skew @ local * rate
+    acceleration = -rotation @ (skew @ skew @ local * rate**2 + skew @ local * second)
+    return position, velocity, acceleration, p, rate, second
 
 
 @dataclass
@@ -826,7 +897,11 @@ class _Design:
     lift: float = 0.0  # extra lift in early swing (the heel rises as the knee flexes), m
     load_shape: Any = None  # running: callable t -> vertical load / peak (0 in flight)
     stride_s: float = 0.0
-    phase_s: float = 0.0  # a right-foot contact time (walking), s
+    phase_s: float = 0.0  # a right-foot contact time, s
+    swing: Any = None  # running: callable (contact, next contact, t) -> AJC (n, 3), pitch (n,)
+    momentum: dict[str, float] = field(default_factory=dict)  # running: _run_momentum's numbers
+    swing_shape: Any = None  # running: swing thigh and knee bump amplitudes (rad), see _swing_bumps
+    hip_paths: Any = None  # running: side -> periodic (x, z) of its hip centre relative to the CoM
     notes: list[str] = field(default_factory=list)
 
 
@@ -855,6 +930,13 @@ def _early_bump(x: np.ndarray) -> np.ndarray:
     return x**3 * (1.0 - x) ** 6 / peak
 
 
+def _skewed_bump(x: np.ndarray, a: int, b: int) -> np.ndarray:
+    """x^a (1 - x)^b scaled to a peak of 1 (at x = a / (a + b)); C2 at both ends for a, b >= 3."""
+    x = np.clip(x, 0.0, 1.0)
+    top = a / (a + b)
+    return x**a * (1.0 - x) ** b / (top**a * (1.0 - top) ** b)
+
+
 def _hermite(x: np.ndarray, p0, v0, p1, v1) -> np.ndarray:
     """Quintic on [0, 1] from p0 (slope v0) to p1 (slope v1), zero second derivative at both
     ends; p and v broadcast as (..., k) against x (n,) -> (n, k)."""
@@ -875,9 +957,11 @@ def _foot_states(
     clearance: float,
     hover: float = 0.0,
     lift: float = 0.0,
+    swing=None,
 ):
     """Pose of one foot at times ``t`` from its contacts (sorted): rotation (n, 3, 3), AJC (n, 3),
     contact index (n,) (-1 in swing), CoP reference (n, 3), load share (n,) (walkway frame).
+    ``swing`` (running) replaces the walking swing path (see _Design.swing).
 
     In contact the foot rolls over the heel, lies flat, then rolls over the metatarsal heads. A
     contact may begin with a short heel slide: the heel lands moving forward at
@@ -913,9 +997,7 @@ def _foot_states(
             dur = c.t_off - c.t_on
             tau = t[mask] - c.t_on
             u = tau / dur
-            rise = np.where(u < c.flat, c.pitch_on * (1 - _smoothstep(u / max(c.flat, 1e-12))), 0.0)
-            fall = -c.pitch_off * _smoothstep((u - c.heel_off) / max(1 - c.heel_off, 1e-12))
-            p = np.where(u > c.heel_off, fall, rise)
+            p = _stance_pitch(c, u)
             rotation = pose(c.yaw, p)
             heel = np.repeat(c.heel[None], len(tau), axis=0)
             if c.slide > 0:
@@ -924,8 +1006,9 @@ def _foot_states(
                 )
                 heel = heel + sliding * heading(c)
             heel_term = heel - _apply(rotation, sole["heel"])
-            pivot_point = c.heel + _base(c.yaw) @ (sole["pivot"] - sole["heel"])
-            pivot_term = pivot_point - _apply(rotation, sole["pivot"])
+            roll_local = sole[c.roll_point]
+            pivot_point = c.heel + _base(c.yaw) @ (roll_local - sole["heel"])
+            pivot_term = pivot_point - _apply(rotation, roll_local)
             ajc[mask] = np.where((p < 0)[:, None], pivot_term, heel_term)
             pitch[mask] = p
             yaw[mask] = c.yaw
@@ -938,22 +1021,28 @@ def _foot_states(
                 )
             else:
                 share[mask] = 1.0
-        swing = ~stance & (idx == k)
-        if np.any(swing):
+        in_swing = ~stance & (idx == k)
+        if np.any(in_swing):
             nxt = contacts[k + 1]
             duration = nxt.t_on - c.t_off
             a_pitch, b_pitch = -c.pitch_off, nxt.pitch_on
-            pivot = c.heel + _base(c.yaw) @ (sole["pivot"] - sole["heel"])
-            a_pos = pivot - pose(c.yaw, a_pitch) @ sole["pivot"]
+            roll_local = sole[c.roll_point]
+            pivot = c.heel + _base(c.yaw) @ (roll_local - sole["heel"])
+            a_pos = pivot - pose(c.yaw, a_pitch) @ roll_local
             landing = nxt.heel - nxt.slide * heading(nxt)
             b_pos = landing - pose(nxt.yaw, b_pitch) @ sole["heel"]
             b_vel = landing_speed(nxt) * heading(nxt) * duration
-            s = (t[swing] - c.t_off) / duration
+            s = (t[in_swing] - c.t_off) / duration
             blend = _smoothstep(s)
-            ajc[swing] = _hermite(s, a_pos, 0.0, b_pos, b_vel)
-            ajc[swing, 2] += clearance * _bump(s) + hover * _late_bump(s) + lift * _early_bump(s)
-            pitch[swing] = a_pitch + blend * (b_pitch - a_pitch)
-            yaw[swing] = c.yaw + blend * (nxt.yaw - c.yaw)
+            if swing is None:
+                ajc[in_swing] = _hermite(s, a_pos, 0.0, b_pos, b_vel)
+                ajc[in_swing, 2] += (
+                    clearance * _bump(s) + hover * _late_bump(s) + lift * _early_bump(s)
+                )
+                pitch[in_swing] = a_pitch + blend * (b_pitch - a_pitch)
+            else:
+                ajc[in_swing], pitch[in_swing] = swing(c, nxt, t[in_swing])
+            yaw[in_swing] = c.yaw + blend * (nxt.yaw - c.yaw)
     contact_index = np.where(stance, idx, -1)
     return pose(yaw, pitch), ajc, contact_index, cop, share
 
@@ -1025,9 +1114,8 @@ def _gait_angles(kind: str, stride: float, t_ref: float, g: float, rng) -> Any:
             a["torso_axial"] = -a["pelvis_yaw"] - g * 6 * deg * np.cos(th)
             a["torso_lateral"] = g * 2 * deg * np.sin(th)
             a["torso_flex"] = 8 * deg + g * 2 * deg * np.cos(2 * th + 0.4)
-            a["head_yaw"] = g * (
-                6 * deg * np.cos(th) + 5 * deg * np.sin(2 * np.pi * 0.1 * t + slow[0])
-            )
+            # Periodic with the stride (the momentum design of _run_momentum needs it).
+            a["head_yaw"] = g * 6 * deg * np.cos(th)
             a["head_roll"] = z
             a["head_nod"] = g * 3 * deg * np.cos(2 * th)
             for side, sign in (("r", -1.0), ("l", 1.0)):
@@ -1298,40 +1386,127 @@ class _PiecewiseCoM:
         )
 
 
+def _run_pulse() -> np.ndarray:
+    """Unit-mean vertical stance pulse b(u), u in [0, 1]: coefficients of powers 0..6 of u.
+
+    b is proportional to x^2 (1 - kappa x), x = u (1 - u): zero with zero slope at touch-down and
+    toe-off (the force rises smoothly from zero), and flatter-topped than x^2 alone, so that the
+    peak is 1.64 times the mean (at 3 m/s about 2.4 body weights, as measured) and the CoM sinks
+    about 6 cm in stance.
+    """
+    k = _RUN_PULSE_KAPPA
+    raw = np.array([0.0, 0.0, 1.0, -(2.0 + k), 1.0 + 3.0 * k, -3.0 * k, k])
+    return raw / (1.0 / 30.0 - k / 140.0)
+
+
+def _run_swing_targets(speed: float) -> tuple[tuple, tuple]:
+    """Sagittal joint angles the swing leg passes through, deg, as (fraction of swing, angle,
+    whether the angle is an offset from the touch-down angle): thigh angle from the vertical
+    (forward > 0) and knee flexion. From mean curves of treadmill running at 3-4 m/s
+    (Novacheck 1998; Fukuchi et al. 2017): after toe-off the knee flexes quickly, to about
+    70 + 8 v degrees just after mid-swing, while the thigh swings forward; in late swing the
+    thigh is a few degrees ahead of its landing angle and the knee extends onto its landing
+    angle (relative to the landing, so that the approach suits every body and speed)."""
+    knee = (70.0 + 8.0 * speed) / 95.0
+    thigh = ((0.38, 8.0, False), (0.54, 21.0, False), (0.8, _RUN_LATE[0], True))
+    flexion = ((0.46, 93.0 * knee, False), (0.62, 85.0 * knee, False), (0.82, _RUN_LATE[1], True))
+    return thigh, flexion
+
+
+_RUN_LATE = (4.0, 18.0)  # late swing: thigh and knee angles above their landing values, deg
+_RUN_SWING_KNEE_MIN = (12.0, 30.0)  # deg: with measured hip paths, with the nominal hip
+_RUN_LIFT = (0.025, 0.012)  # foot lift after toe-off and before touch-down / stature
+_RUN_FOOT_FOLLOWS_SHANK = 0.4  # how far the swing foot turns towards the shank's tilt
+
+
+# Centres and widths (fractions of swing) of the C2 bumps that _run_momentum may add to the swing
+# thigh angle and knee flexion.
+_RUN_SWING_BUMPS = ((0.1, 0.2), (0.25, 0.3), (0.5, 0.4), (0.75, 0.3), (0.9, 0.2))
+
+
+def _swing_bumps(s: np.ndarray) -> np.ndarray:
+    """(n, B) the swing-shape bumps of _RUN_SWING_BUMPS at swing fractions s (peak 1)."""
+    return np.column_stack(
+        [_bump((s - centre) / width + 0.5) for centre, width in _RUN_SWING_BUMPS]
+    )
+
+
+def _sagittal_leg(rel: np.ndarray, vel: np.ndarray, acc: np.ndarray, thigh: float, shank: float):
+    """Thigh angle and knee flexion (rad) with their first two time derivatives for an ankle at
+    ``rel`` (x forward, z up; m) from the hip moving with ``vel``, ``acc``; the knee in front."""
+    r = math.hypot(rel[0], rel[1])
+    cos_knee = (r * r - thigh * thigh - shank * shank) / (2 * thigh * shank)
+    knee = math.acos(min(1.0, max(-1.0, cos_knee)))
+    theta = math.atan2(rel[0], -rel[1]) + math.asin(min(1.0, shank * math.sin(knee) / r))
+    lower = theta - knee
+    jacobian = np.array(
+        [
+            [thigh * math.cos(theta) + shank * math.cos(lower), -shank * math.cos(lower)],
+            [thigh * math.sin(theta) + shank * math.sin(lower), -shank * math.sin(lower)],
+        ]
+    )
+    # (least squares: a leg stretched beyond reach, tried while calibrating, is singular)
+    rates = np.linalg.lstsq(jacobian, vel, rcond=None)[0]
+    centripetal = thigh * rates[0] ** 2 * np.array([-math.sin(theta), math.cos(theta)]) + shank * (
+        rates[0] - rates[1]
+    ) ** 2 * np.array([-math.sin(lower), math.cos(lower)])
+    seconds = np.linalg.lstsq(jacobian, acc - centripetal, rcond=None)[0]
+    return (theta, rates[0], seconds[0]), (knee, rates[1], seconds[1])
+
+
+def _run_hip_offset(body: TrueBody) -> np.ndarray:
+    """Nominal mid-hip position relative to the CoM in running, (x forward, z up), m: the pelvis
+    at its running tilt, its origin (LJC) a little behind the CoM (the trunk leans forward)."""
+    tilt = math.radians(_PELVIC_TILT_DEG + 2.0)
+    midh = _rot(2, -tilt) @ body.sites["MIDH"][1]  # SCS: X forward, Y up
+    return np.array([midh[0] - 0.017 * body.height_m, midh[1]])
+
+
 def _running_design(cfg, body, t_start, t_end, height, rng) -> _Design:
     """Running: stance force pulses (zero in flight) integrated exactly into the CoM; the feet are
-    placed under the centre of pressure that force direction implies."""
+    placed under the centre of pressure that force direction implies; the swing feet follow
+    paths designed relative to the CoM from joint-angle targets (knee flexed in swing)."""
     sole = _sole(body)
-    m = cfg.body_mass_kg
     v = float(cfg.speed_m_s)
     step = 1.0 / cfg.step_frequency_hz
     duty = float(np.clip(_RUN_DUTY * math.sqrt(3.0 / v), 0.45, 0.85))
     stance = duty * step
     stride = 2 * step
     phase0 = -rng.uniform(0, stride)
-    # Vertical pulse A b(u), b = 16 u^2 (1-u)^2, carries the body weight over each step.
-    peak = 15 * m * GRAVITY * step / (8 * stance)
-    progression = 0.6 * sole["length"]  # CoP travel along the foot during stance
-    cop_start = 0.2
-    k_x = (v * stance - progression) / (2 * height)  # f_x = k_x (2u - 1) f_z
+    # Vertical acceleration g (step / stance) b(u) - g: the pulses carry the body weight.
+    pulse = _run_pulse()
+    lift = GRAVITY * step / stance
+    # Fore-aft force f_x = g(u) f_z, g quadratic: the line of action passes through the CoM and
+    # meets the floor at the CMP, which rolls from cop_start to cop_end along the sole while the
+    # CoM travels v x stance; the heel lands (0.06 + 0.04 v) x H / 1.75 m ahead of the CoM. The
+    # CoM passes over the foot before mid-stance (braking is shorter than propulsion, as
+    # measured), and g has no net impulse, so the mean speed stays v.
+    cop_start, cop_end = 0.2, 0.72
+    heel_ahead = (0.06 + 0.04 * v) * body.height_m / 1.75
+    g0 = -(heel_ahead + cop_start * sole["length"]) / height
+    g1 = -(heel_ahead + cop_end * sole["length"] - v * stance) / height
+    second = float(np.sum(pulse / (np.arange(len(pulse)) + 3)))  # integral of u^2 b(u)
+    a1, a2 = np.linalg.solve([[1.0, 1.0], [0.5, second]], [g1 - g0, -g0])
+    pulse_x = np.polynomial.polynomial.polymul([g0, a1, a2], pulse)
     k_y = (cfg.step_width_m / 2) / height  # f_y = -side k_y f_z (side +1 left)
     n0 = math.floor((t_start - stride - phase0) / step) - 2
     n1 = math.ceil((t_end - phase0) / step) + 3
     timing = [(phase0 + n * step, 1 if n % 2 == 0 else 0) for n in range(n0, n1)]  # (t_on, foot)
     # Acceleration PPoly over alternating stance / flight intervals (highest power first).
-    b_u = np.array([0, 0, 16, -32, 16, 0])  # powers 0..5 of u
-    bx_u = np.array([0, 0, -16, 64, -80, 32])  # (2u - 1) b(u)
+    order = len(pulse_x)
+    scale = stance ** -np.arange(order)  # u^p = tau^p / stance^p
+    b_u = np.r_[pulse, np.zeros(order - len(pulse))] * scale
+    bx_u = pulse_x * scale
     breaks, coefficients = [], []
     for t_on, foot in timing:
         side = 1.0 if foot == 0 else -1.0
-        scale = stance ** -np.arange(6)  # u^p = tau^p / stance^p
-        cz = peak / m * b_u * scale
+        cz = lift * b_u
         cz[0] -= GRAVITY
-        cx = peak * k_x / m * bx_u * scale
-        cy = -side * k_y * peak / m * b_u * scale
+        cx = lift * bx_u
+        cy = -side * k_y * lift * b_u
         coefficients.append(np.stack([cx, cy, cz], axis=-1)[::-1])
         breaks.append(t_on)
-        flight = np.zeros((6, 3))
+        flight = np.zeros((order, 3))
         flight[-1, 2] = -GRAVITY
         coefficients.append(flight)
         breaks.append(t_on + stance)
@@ -1346,7 +1521,7 @@ def _running_design(cfg, body, t_start, t_end, height, rng) -> _Design:
     c_on, _, _ = com(t_on_all)
     for (t_on, foot), c in zip(timing, c_on, strict=True):
         side = 1.0 if foot == 0 else -1.0
-        cop = np.array([c[0] + c[2] * k_x, c[1] + side * c[2] * k_y, 0.0])  # limit at u = 0
+        cop = np.array([c[0] - c[2] * g0, c[1] + side * c[2] * k_y, 0.0])  # CMP at u = 0
         yaw = side * toe_out
         heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
         contacts.append(
@@ -1356,27 +1531,137 @@ def _running_design(cfg, body, t_start, t_end, height, rng) -> _Design:
                 t_off=t_on + stance,
                 heel=cop - cop_start * sole["length"] * heading,
                 yaw=yaw,
-                pitch_on=math.radians(8.0),
-                pitch_off=math.radians(30.0),
-                flat=0.15,
-                heel_off=0.55,
-                cop=(cop_start, cop_start + progression / sole["length"]),
+                pitch_on=math.radians(_RUN_FOOT["pitch_on_deg"]),
+                pitch_off=math.radians(_RUN_FOOT["pitch_off_deg"]),
+                flat=_RUN_FOOT["flat"],
+                heel_off=_RUN_FOOT["heel_off"],
+                cop=(cop_start, cop_end),
                 ramp=0.0,
+                rate_on=_RUN_ROLL_RATE[0],
+                rate_off=_RUN_ROLL_RATE[1],
+                roll_point="toe",  # runners push off over the toes
             )
         )
+    peak = float(np.polynomial.polynomial.polyval(0.5, pulse))
 
     def load_shape(t):
         idx = np.clip(np.searchsorted(t_on_all, t, side="right") - 1, 0, None)
         u = (t - t_on_all[idx]) / stance
         inside = (u >= 0) & (u <= 1)
-        return np.where(inside, 16 * u**2 * (1 - u) ** 2, 0.0)
+        return (
+            np.where(inside, np.polynomial.polynomial.polyval(np.clip(u, 0, 1), pulse), 0.0) / peak
+        )
+
+    hip = _run_hip_offset(body)
+    targets = _run_swing_targets(v)
+    lengths = {
+        side: (body.segment(f"thigh_{side}").length_m, body.segment(f"leg_{side}").length_m)
+        for side in "lr"
+    }
+
+    def swing(prev: _Contact, nxt: _Contact, t: np.ndarray):
+        """AJC (n, 3) and foot pitch (n,) in swing from toe-off of ``prev`` to touch-down of
+        ``nxt``. Sagittal: the thigh angle and knee flexion are quintic splines through the
+        targets that join the stance motion at both ends (C2; the ends by inverse kinematics
+        about the nominal hip, which moves with the CoM), turned into the ankle by forward
+        kinematics; lateral: the quintic between the ends. The pitch is the quintic that joins
+        the stance pitch at both ends, lowered in mid-swing so that the foot follows the shank."""
+        t_a, t_b = prev.t_off, nxt.t_on
+        duration = t_b - t_a
+        a_pos, a_vel, a_acc, a_p, a_rate, a_second = _stance_end(prev, body, "off")
+        b_pos, b_vel, b_acc, b_p, b_rate, b_second = _stance_end(nxt, body, "on")
+        c, cd, cdd = com(np.array([t_a, t_b]))
+        side = "l" if prev.foot == 0 else "r"
+        hip_at = design.hip_paths[side] if design.hip_paths else None
+        # While the hips are only estimated, design with a slightly longer virtual leg, so that
+        # no end of the swing is near full extension about the estimate.
+        thigh, shank = (x * (1.0 if hip_at else 1.04) for x in lengths[side])
+
+        def hip_state(times):  # the hip (x, z) relative to the CoM and its derivatives
+            if hip_at is None:
+                zero = np.zeros((len(times), 2))
+                return np.broadcast_to(hip, (len(times), 2)), zero, zero
+            return hip_at(times)
+
+        hips = hip_state(np.array([t_a, t_b]))
+        sagittal = [0, 2]
+        ends = [
+            _sagittal_leg(
+                (pos - c[k])[sagittal] - hips[0][k], (vel - cd[k])[sagittal] - hips[1][k],
+                (acc - cdd[k])[sagittal] - hips[2][k], thigh, shank,
+            )
+            for k, (pos, vel, acc) in enumerate(((a_pos, a_vel, a_acc), (b_pos, b_vel, b_acc)))
+        ]  # fmt: skip
+        s = (t - t_a) / duration
+        angles = []
+        for j, via in enumerate(targets):
+            start, stop = ends[0][j], ends[1][j]
+            spline = interpolate.make_interp_spline(
+                [0.0, *(f for f, _, _ in via), 1.0],
+                [
+                    start[0],
+                    *(math.radians(a) + (stop[0] if relative else 0.0) for _, a, relative in via),
+                    stop[0],
+                ],
+                k=5,
+                bc_type=(
+                    [(1, start[1] * duration), (2, start[2] * duration**2)],
+                    [(1, stop[1] * duration), (2, stop[2] * duration**2)],
+                ),
+            )
+            angles.append(spline(s))
+        theta, knee = angles
+        # Shape corrections chosen by _run_momentum (rad): C2 bumps on both angles, per leg.
+        bumps = _swing_bumps(s)
+        n_bumps = len(_RUN_SWING_BUMPS)
+        own = design.swing_shape[(0 if side == "l" else 2 * n_bumps) :][: 2 * n_bumps]
+        theta = theta + bumps @ own[:n_bumps]
+        knee = knee + bumps @ own[n_bumps:]
+        # The swing knee never straightens: a smooth floor (softplus, width 2 deg) at
+        # _RUN_SWING_KNEE_MIN (higher while the hips are only estimated); it leaves the ends
+        # (landing and toe-off angles well above it) as they are, to 1e-4 deg.
+        floor = math.radians(_RUN_SWING_KNEE_MIN[0 if design.hip_paths else 1])
+        width = math.radians(2.0)
+        knee = floor + width * np.logaddexp(0.0, (knee - floor) / width)
+        lower = theta - knee
+        lateral = _hermite2(
+            s, a_pos[1:2] - c[0, 1:2], a_vel[1:2] - cd[0, 1:2], a_acc[1:2] - cdd[0, 1:2],
+            b_pos[1:2] - c[1, 1:2], b_vel[1:2] - cd[1, 1:2], b_acc[1:2] - cdd[1, 1:2], duration,
+        )[:, 0]  # fmt: skip
+        hip_now = hip_state(t)[0]
+        # The foot lifted clear of the floor after toe-off and before touch-down (C2 bumps).
+        early, late = _RUN_LIFT
+        lift = body.height_m * (early * _skewed_bump(s, 3, 10) + late * _skewed_bump(s, 8, 3))
+        relative = np.column_stack(
+            [
+                hip_now[:, 0] + thigh * np.sin(theta) + shank * np.sin(lower),
+                lateral,
+                hip_now[:, 1] - thigh * np.cos(theta) - shank * np.cos(lower) + lift,
+            ]
+        )
+        position = com(t)[0] + relative
+        ends_pitch = (
+            np.array([a_p]), np.array([a_rate]), np.array([a_second]),
+            np.array([b_p]), np.array([b_rate]), np.array([b_second]),
+        )  # fmt: skip
+        pitch = _hermite2(s, *ends_pitch, duration)[:, 0]
+        middle = _hermite2(np.array([0.5]), *ends_pitch, duration)[0, 0]
+        return position, pitch + _RUN_FOOT_FOLLOWS_SHANK * (shank_pitch - middle) * _bump(s)
+
+    # Foot pitch in mid-swing: the shank's tilt at mid-swing, the ankle 10 deg dorsiflexed.
+    def mid_swing(via) -> float:  # the absolute targets' value half-way through swing, deg
+        absolute = [(f, a) for f, a, relative in via if not relative]
+        return float(np.interp(0.5, [f for f, _ in absolute], [a for _, a in absolute]))
+
+    shank_pitch = math.radians(mid_swing(targets[0]) - mid_swing(targets[1]) + 10.0)
 
     treadmill = cfg.scenario == "treadmill-run"
     shift = np.array([0.0 if treadmill else -v * cfg.duration_s / 2, 0.0, 0.0])  # mean c = v t
     design = _Design(
         cfg.scenario, v if treadmill else 0.0, shift, contacts, com,
-        _gait_angles("run", stride, phase0, cfg.gesticulation, rng), 0.12 * body.height_m,
-        load_shape=load_shape, stride_s=stride,
+        _gait_angles("run", stride, phase0, cfg.gesticulation, rng), 0.0,
+        load_shape=load_shape, stride_s=stride, phase_s=phase0, swing=swing,
+        swing_shape=np.zeros(4 * len(_RUN_SWING_BUMPS)),
     )  # fmt: skip
     return design
 
@@ -1400,11 +1685,11 @@ def _leg_ik(hip, ankle, hint, thigh, shank):
     across = np.sqrt(np.clip(thigh**2 - along**2, 0.0, None))
     v = _unit(hint - np.einsum("ij,ij->i", hint, u)[:, None] * u)
     knee = hip + along[:, None] * u + across[:, None] * v
-    z = _unit(np.cross(u, v))
+    z = _unit(_cross(u, v))
     y_thigh = _unit(hip - knee)
     y_shank = _unit(knee - ankle)
-    r_thigh = np.stack([np.cross(y_thigh, z), y_thigh, z], axis=-1)
-    r_shank = np.stack([np.cross(y_shank, z), y_shank, z], axis=-1)
+    r_thigh = np.stack([_cross(y_thigh, z), y_thigh, z], axis=-1)
+    r_shank = np.stack([_cross(y_shank, z), y_shank, z], axis=-1)
     return knee, r_thigh, r_shank, reach
 
 
@@ -1450,7 +1735,7 @@ def _pose(design: _Design, body: TrueBody, t: np.ndarray, strict: bool = True) -
     for foot, side in ((0, "l"), (1, "r")):
         own = [contact for contact in design.contacts if contact.foot == foot]
         rot, ajc, index, cop, share = _foot_states(
-            t, own, body, design.clearance, design.hover, design.lift
+            t, own, body, design.clearance, design.hover, design.lift, design.swing
         )
         R[:, idx[f"foot_{side}"]] = rot
         O[:, idx[f"foot_{side}"]] = ajc
@@ -1484,7 +1769,8 @@ def _pose(design: _Design, body: TrueBody, t: np.ndarray, strict: bool = True) -
         for k, side in enumerate("lr"):
             hip = pelvis_origin + _apply(R_p, site[f"HJC_{side}"][1])
             ankle = O[:, idx[f"foot_{side}"]]
-            heading = R[:, idx[f"foot_{side}"]][:, :, 0].copy()
+            # The foot's heading from its lateral axis (its pitch may pass the vertical in swing).
+            heading = _cross([0.0, 0.0, 1.0], R[:, idx[f"foot_{side}"]][:, :, 2])
             heading[:, 2] = 0.0
             hint = _unit(_unit(heading) + _unit(forward))
             thigh, shank = seg(f"thigh_{side}").length_m, seg(f"leg_{side}").length_m
@@ -1526,24 +1812,40 @@ def _pose(design: _Design, body: TrueBody, t: np.ndarray, strict: bool = True) -
 def _calibrated_design(cfg, body, seed_seq, t_start, t_end) -> _Design:
     """The design whose mean CoM height keeps the legs just short of full extension.
 
-    The largest hip-ankle distance is 0.997 x (thigh + shank) for walking and standing, 0.99 for
-    running (the straightest knee stays a few degrees flexed); the height is found by a bracketed
-    regula falsi. Walking then alternates: the ZMP lever of the current motion's angular momentum,
-    and the height again (the lever changes the CoM path a little, and with it the legs' reach).
+    The largest hip-ankle distance is _WALK_REACH x (thigh + shank) for walking, 0.998 standing,
+    and for running _RUN_REACH at 3 m/s in stance (the landing knee flexed; less the faster);
+    the height is found by a bracketed regula falsi. Walking then alternates: the ZMP lever of
+    the current motion's angular momentum, and the height again (the lever changes the CoM path
+    a little, and with it the legs' reach). Running: the hips' paths are measured and the swing
+    designed about them (twice), then the momentum design (_run_momentum).
     """
-    target = {"treadmill-run": _RUN_REACH, "standing": 0.998}.get(cfg.scenario, _WALK_REACH)
+    # Running lands on a more flexed knee the faster it goes (the leg shortens faster then).
+    run_reach = _RUN_REACH - _RUN_REACH_PER_SPEED * (float(cfg.speed_m_s or 3.0) - 3.0)
+    target = {"treadmill-run": run_reach, "standing": 0.998}.get(cfg.scenario, _WALK_REACH)
     walking = cfg.scenario in ("treadmill-walk", "overground-walk")
     if cfg.scenario == "standing":  # slow, non-periodic sway and gestures: the whole trial
         t = np.arange(t_start, t_end, 1 / 25.0)
+    elif cfg.scenario == "treadmill-run":  # periodic, fast: one stride, finely sampled
+        probe = _design(cfg, body, t_start, t_end, 0.55 * body.height_m, seed_seq)
+        t = np.arange(0.0, probe.stride_s, 1 / 500.0)
     else:  # periodic gaits: three strides from the start of the trial tell the largest reach
         probe = _design(cfg, body, t_start, t_end, 0.55 * body.height_m, seed_seq)
         t = np.arange(0.0, min(t_end, 3 * probe.stride_s + 0.1), 1 / 100.0)
     lever = None
 
+    hip_paths = None
+
     def excess(height: float) -> float:
         design = _design(cfg, body, t_start, t_end, height, seed_seq, lever)
-        reach = float(_pose(design, body, t, strict=False)["reach"].max())
-        return min(reach, 1.5) - target
+        design.hip_paths = hip_paths
+        pose = _pose(design, body, t, strict=False)
+        reach = pose["reach"]
+        if cfg.scenario == "treadmill-run":
+            # The stance legs set the height; the swing paths (relative to the CoM) stay
+            # bent by design (checked in _run_momentum).
+            stance = np.column_stack([pose["feet"][side]["contact"] >= 0 for side in "lr"])
+            reach = np.where(stance, reach, 0.0)
+        return min(float(reach.max()), 1.5) - target
 
     def fit(low: float, high: float) -> tuple[float, float]:
         f_low, f_high = excess(low), excess(high)
@@ -1570,15 +1872,46 @@ def _calibrated_design(cfg, body, seed_seq, t_start, t_end) -> _Design:
                 side = 1
         return middle, f_mid + target
 
-    height, reach = fit(0.35 * body.height_m, 0.62 * body.height_m)
+    # Running: below about 0.47 H the swing paths (designed relative to the CoM) sweep too low.
+    low = 0.47 if cfg.scenario == "treadmill-run" else 0.35
+    height, reach = fit(low * body.height_m, 0.62 * body.height_m)
     design = _design(cfg, body, t_start, t_end, height, seed_seq, lever)
     if walking:
         for _ in range(2):
             lever = _zmp_lever(design, body, cfg.body_mass_kg)
             height, reach = fit(height - 0.03, height + 0.03)
             design = _design(cfg, body, t_start, t_end, height, seed_seq, lever)
+    if cfg.scenario == "treadmill-run":
+        # The swing paths are designed relative to the hips: measure where the hips are, design
+        # again, twice; then the height once more, and the momentum.
+        for _ in range(2):
+            hip_paths = _measure_hip_paths(design, body)
+            height, reach = fit(height - 0.03, height + 0.03)
+            design = _design(cfg, body, t_start, t_end, height, seed_seq, lever)
+            design.hip_paths = hip_paths
+        design.momentum = _run_momentum(cfg, body, design)
+        design.notes.append(
+            f"momentum design: {design.momentum.get('iterations', 0)} iterations, L_dot in "
+            f"flight <= {design.momentum['flight_L_dot_nm']:.2f} N·m at its collocation points, "
+            f"peak |L| {design.momentum['peak_L_kg_m2_s']:.2f} kg·m²/s"
+        )
     design.notes.append(f"mean CoM height {height:.4f} m (largest leg extension {reach:.4f})")
     return design
+
+
+def _measure_hip_paths(design: _Design, body: TrueBody) -> dict[str, _PeriodicSeries]:
+    """Each hip centre relative to the CoM over one stride of the design's pose, as periodic
+    series of (x, z) with their derivatives (for _Design.hip_paths)."""
+    m = 256
+    t = design.phase_s + np.arange(m) * design.stride_s / m
+    # (not strict: a first design may stretch a swing leg; its hips are still a fair estimate)
+    pose = _pose(design, body, t, strict=False)
+    c = design.com(t)[0]
+    paths = {}
+    for side in "lr":
+        hip = pose["O"][:, SEGMENTS.index(f"thigh_{side}")] - c
+        paths[side] = _PeriodicSeries(design.phase_s, design.stride_s, hip[:, [0, 2]])
+    return paths
 
 
 def _segment_dynamics(R, O, body, h, c, cd, cdd):
@@ -1603,67 +1936,14 @@ def _segment_dynamics(R, O, body, h, c, cd, cdd):
         rho = r - c
         m = segment.mass_kg
         spin = _apply(tensor, omega)
-        L += m * np.cross(rho, rd - cd) + spin
-        L_dot += m * np.cross(rho, rdd - cdd) + _apply(tensor, omega_d) + np.cross(omega, spin)
+        L += m * _cross(rho, rd - cd) + spin
+        L_dot += m * _cross(rho, rdd - cdd) + _apply(tensor, omega_d) + _cross(omega, spin)
         inertia += tensor + m * (
             np.einsum("ni,ni->n", rho, rho)[:, None, None] * np.eye(3)
             - rho[:, :, None] * rho[:, None, :]
         )
         seg_com[:, s] = r
     return L, L_dot, inertia, seg_com
-
-
-def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
-    """(n, 4) unit quaternions (w, x, y, z) -> (n, 3, 3) rotation matrices."""
-    w, x, y, z = q.T
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
-
-
-def _rk4_rotation(q0, h, target, target_half, plan, plan_half, inv, inv_half):
-    """Integrate q_dot = q (0, w_b) / 2 with w_b = I^-1 (Q^T L* - L_plan) by RK4, one step per
-    sample; inputs are lists of per-sample tuples (and their half-sample values). Returns the
-    quaternions (w, x, y, z) at every sample, starting with ``q0``."""
-
-    def rate(q, lt, lp, iv):
-        w, x, y, z = q
-        cx = y * lt[2] - z * lt[1]  # u x L*, u = (x, y, z)
-        cy = z * lt[0] - x * lt[2]
-        cz = x * lt[1] - y * lt[0]
-        bx = lt[0] - 2 * w * cx + 2 * (y * cz - z * cy) - lp[0]  # Q^T L* - L_plan
-        by = lt[1] - 2 * w * cy + 2 * (z * cx - x * cz) - lp[1]
-        bz = lt[2] - 2 * w * cz + 2 * (x * cy - y * cx) - lp[2]
-        ox = iv[0] * bx + iv[1] * by + iv[2] * bz
-        oy = iv[3] * bx + iv[4] * by + iv[5] * bz
-        oz = iv[6] * bx + iv[7] * by + iv[8] * bz
-        return (
-            0.5 * (-x * ox - y * oy - z * oz),
-            0.5 * (w * ox + y * oz - z * oy),
-            0.5 * (w * oy + z * ox - x * oz),
-            0.5 * (w * oz + x * oy - y * ox),
-        )
-
-    out = [tuple(q0)]
-    q = tuple(q0)
-    for j in range(len(target) - 1):
-        k1 = rate(q, target[j], plan[j], inv[j])
-        q2 = tuple(q[i] + 0.5 * h * k1[i] for i in range(4))
-        k2 = rate(q2, target_half[j], plan_half[j], inv_half[j])
-        q3 = tuple(q[i] + 0.5 * h * k2[i] for i in range(4))
-        k3 = rate(q3, target_half[j], plan_half[j], inv_half[j])
-        q4 = tuple(q[i] + h * k3[i] for i in range(4))
-        k4 = rate(q4, target[j + 1], plan[j + 1], inv[j + 1])
-        q = tuple(q[i] + h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(4))
-        norm = math.sqrt(sum(v * v for v in q))
-        q = tuple(v / norm for v in q)
-        out.append(q)
-    return np.array(out)
 
 
 def _hermite2(x: np.ndarray, p0, v0, a0, p1, v1, a1, length: float) -> np.ndarray:
@@ -1681,126 +1961,318 @@ def _hermite2(x: np.ndarray, p0, v0, a0, p1, v1, a1, length: float) -> np.ndarra
     )
 
 
-def _momentum_rotation(t, L_plan, L_plan_dot, inertia, load, contacts, stride):
-    """Whole-body rotation Q(t) about the CoM that makes the running body's angular momentum
-    follow a target L*(t) that is constant in every flight (the contact wrench is zero there, so
-    L_dot must be): with every segment rotated by Q about the CoM, L = Q (L_plan + I_plan w_b),
-    and w_b is solved from L = L*.
+# Corrections the running momentum design adds to the joint angles (rad): trunk flexion, lateral
+# bend and axial rotation against the pelvis, and an antiphase arm swing (left shoulder flexion
+# up, right down). Their sizes in the least-squares cost (rad, and rad/s for the rates).
+_RUN_CORRECTIONS = ("torso_flex", "torso_lateral", "torso_axial", "arm_swing")
+_RUN_CORRECTION_SCALE = np.radians([3.0, 3.0, 5.0, 10.0])
+_RUN_CORRECTION_RATE_SCALE = np.array([0.6, 0.6, 1.0, 2.0])
+_RUN_CORRECTION_ACCELERATION_SCALE = np.array([30.0, 30.0, 50.0, 100.0])
+_RUN_MOMENTUM_POINTS = 384  # collocation points over one stride
+_RUN_HARMONICS = 40  # harmonics of the stride frequency in the corrections
+_RUN_SWING_SHAPE_SCALE = math.radians(10.0)  # size of the swing-shape bumps in the cost
+_RUN_ITERATIONS = 20
+_RUN_STIFFNESS_START = 1.0 / 64  # first weight of the flight condition (continuation)
+# Cost scales: L_dot in flight (N·m), the CoP's distance from the CMP in stance, the free moment
+# (N·m), and L itself (kg·m^2/s).
+_RUN_FLIGHT_LDOT = 0.01
+_RUN_CMP_OFFSET = (0.01, 0.012)  # CoP - CMP across and along the foot, m
+# Above this share of body weight the CoP is kept this far inside the sole (weight per m).
+_RUN_GUARD_LOAD = 0.15
+_RUN_GUARD_MARGIN = 0.006
+_RUN_GUARD_WEIGHT = 300.0
+_RUN_CMP_LOAD = 0.05
+_RUN_FREE_MOMENT = 4.0
+_RUN_MOMENTUM = 1.0
 
-    L* = L_plan + E. In flight E = Lambda - L_plan, Lambda the mean of L_plan over that flight; in
-    stance E is the quintic that joins the two flights' E with matching first and second
-    derivatives (so L* is C2 and L*_dot vanishes at touch-down and toe-off), plus a bump that
-    cancels the cycle's mean of E less a feedback that returns Q to identity over two strides.
-    Integrated by RK4 at the sample spacing. Returns Q (n, 3, 3) and L* (n, 3).
+
+class _Fourier:
+    """Real periodic functions (columns) as a truncated Fourier series: value at times t."""
+
+    def __init__(self, t0: float, period: float, harmonics: int, coefficients: np.ndarray):
+        self.t0, self.period, self.harmonics = t0, period, harmonics
+        self.coefficients = coefficients  # (2 harmonics + 1, columns): a0, a1, b1, a2, b2, ...
+
+    def basis(self, t: np.ndarray, order: int = 0) -> np.ndarray:
+        """(n, 2 K + 1) basis functions (or their ``order``-th time derivative) at t."""
+        omega = 2 * np.pi / self.period * np.arange(1, self.harmonics + 1)
+        phase = np.outer(t - self.t0, omega)
+        out = np.zeros((len(t), 2 * self.harmonics + 1))
+        out[:, 0] = 1.0 if order == 0 else 0.0
+        scale = omega**order
+        shift = order * np.pi / 2
+        out[:, 1::2] = scale * np.cos(phase + shift)
+        out[:, 2::2] = scale * np.sin(phase + shift)
+        return out
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        return self.basis(np.asarray(t, dtype=float)) @ self.coefficients
+
+
+def _with_corrections(angles, series: _Fourier):
+    """Joint angles of ``angles`` plus the periodic corrections ``series`` (_RUN_CORRECTIONS)."""
+
+    def corrected(t: np.ndarray) -> dict[str, np.ndarray]:
+        a = dict(angles(t))
+        q = series(t)
+        for j, name in enumerate(_RUN_CORRECTIONS[:3]):
+            a[name] = a[name] + q[:, j]
+        a["shoulder_flex_l"] = a["shoulder_flex_l"] + q[:, 3]
+        a["shoulder_flex_r"] = a["shoulder_flex_r"] - q[:, 3]
+        return a
+
+    return corrected
+
+
+def _periodic_d1(m: int, h: float):
+    """(m, m) sparse 8th-order central first difference on a periodic grid of spacing h."""
+    from scipy import sparse
+
+    offsets = np.arange(-_PAD, _PAD + 1)
+    rows = np.repeat(np.arange(m), len(offsets))
+    cols = (rows + np.tile(offsets, m)) % m
+    return sparse.csr_matrix((np.tile(_D1, m) / h, (rows, cols)), shape=(m, m))
+
+
+def _cop_room(design: _Design, body: TrueBody, t: np.ndarray, c, cdd) -> dict[str, np.ndarray]:
+    """How far the CoP may move from the CMP (where the contact force's line through the CoM
+    meets the floor) while staying on the stance sole, at times t: the foot's heading (n, 2)
+    and the room along it (lo, hi) and across it (lo, hi), (n, 2) each, m; NaN in flight."""
+    sole = _sole(body)
+    half = body.foot["half_width"]
+    lift = cdd + np.array([0.0, 0.0, GRAVITY])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cmp = c[:, :2] - c[:, 2:3] * lift[:, :2] / lift[:, 2:3]
+    heading = np.full((len(t), 2), np.nan)
+    along = np.full((len(t), 2), np.nan)
+    across = np.full((len(t), 2), np.nan)
+    for contact in design.contacts:
+        inside = (t >= contact.t_on) & (t <= contact.t_off)
+        if not np.any(inside):
+            continue
+        h = np.array([math.cos(contact.yaw), math.sin(contact.yaw)])
+        relative = cmp[inside] - contact.heel[:2]
+        a = relative @ h
+        b = relative @ np.array([-h[1], h[0]])
+        heading[inside] = h
+        along[inside] = np.column_stack([-a, sole["length"] - a])
+        across[inside] = np.column_stack([-half - b, half - b])
+    return {"heading": heading, "along": along, "across": across}
+
+
+def _run_momentum(cfg: SimulationConfig, body: TrueBody, design: _Design) -> dict[str, float]:
+    """Design the trunk, arm and swing-leg motion that keeps the running body's angular momentum
+    about its CoM realistic; installs it in ``design`` and returns numbers for the diagnostics.
+
+    Humans keep L small by counter-rotating arms and trunk against the legs and the legs against
+    each other (Hinrichs 1987; Herr & Popovic 2008), and in flight L is exactly constant. The
+    unknowns are periodic corrections q(t) of trunk and arms (_RUN_CORRECTIONS, a Fourier series
+    over one stride) and the shape of the swing (_RUN_SWING_BUMPS on the thigh and knee angle
+    profiles of each leg). Least squares (Levenberg-Marquardt, the flight condition stiffened
+    over the first iterations): L_dot = 0 in flight (to _RUN_FLIGHT_LDOT), and in stance a CoP
+    near the CMP (L_dot_x, L_dot_y = (CoP - CMP) x f) and, above _RUN_GUARD_LOAD body weights,
+    on the sole (a one-sided penalty), a small free moment and a small L, against the size,
+    speed and acceleration of the corrections. The stance feet are never moved: no slip, no
+    floor penetration.
+
+    The trunk and arm corrections enter L as A dq_dot + B dq per sample (A from the segments'
+    displacement per unit q, B at a constant offset of q, both from posed perturbations); the
+    swing shape by differences of posed L. L_dot is the 8th-order periodic difference of L on
+    _RUN_MOMENTUM_POINTS samples; between them, next to touch-down and toe-off, L_dot of the
+    segments may leave zero by a few N·m (diagnostics: flight_max_abs_L_dot_fd_nm).
     """
-    n = len(t)
-    h = float(t[1] - t[0])
-    inv = np.linalg.inv(inertia).reshape(n, 9)
-    half_t = t[:-1] + h / 2
-    plan_half = interpolate.CubicSpline(t, L_plan, axis=0)(half_t)
-    inv_half = interpolate.CubicSpline(t, inv, axis=0)(half_t)
-    rate_spline = interpolate.CubicSpline(t, L_plan_dot, axis=0)
-    plan_spline = interpolate.CubicSpline(t, L_plan, axis=0)
-    on = np.array([c.t_on for c in contacts])
-    off = np.array([c.t_off for c in contacts])
-    mean_inertia = float(np.trace(inertia, axis1=1, axis2=2).mean() / 3)
+    stride = design.stride_s
+    m = _RUN_MOMENTUM_POINTS
+    h = stride / m
+    t0 = design.phase_s
+    grid = t0 + np.arange(-_PAD, m + _PAD) * h
+    inner = grid[_PAD:-_PAD]
+    c, cd, cdd = design.com(inner)
+    mass = cfg.body_mass_kg
+    f_z = mass * (cdd[:, 2] + GRAVITY)
+    load = design.load_shape(inner)
+    flight = load == 0
+    # Where loaded, the CoP must stay on the sole (with a safety margin): a one-sided penalty.
+    room = _cop_room(design, body, inner, c, cdd)
+    guarded = (f_z > _RUN_GUARD_LOAD * mass * GRAVITY) & np.isfinite(room["heading"][:, 0])
+    heading = np.where(guarded[:, None], room["heading"], 0.0)
+    bands = {
+        key: np.where(guarded[:, None], room[key] + [_RUN_GUARD_MARGIN, -_RUN_GUARD_MARGIN], 0.0)
+        for key in ("along", "across")
+    }
+    base = design.angles
+    n_q = len(_RUN_CORRECTIONS)
+    K = _RUN_HARMONICS
+    phi = _Fourier(t0, stride, K, np.zeros((1, 1))).basis(inner)
+    phi_dot = _Fourier(t0, stride, K, np.zeros((1, 1))).basis(inner, 1)
+    phi_ddot = _Fourier(t0, stride, K, np.zeros((1, 1))).basis(inner, 2)
+    n_b = phi.shape[1]
+    n_p = len(design.swing_shape)
+    D = _periodic_d1(m, h)
+    masses = body.masses
+    inertia_local = np.array([sg.inertia_scs_kg_m2 for sg in body.segments])
 
-    def flight_level(k):  # mean of L_plan over the flight that ends with contact k
-        mask = (t > off[k - 1]) & (t < on[k])
-        return L_plan[mask].mean(axis=0) if np.any(mask) else plan_spline(on[k])
+    def evaluate(x: np.ndarray, shape: np.ndarray):
+        design.angles = _with_corrections(base, _Fourier(t0, stride, K, x))
+        design.swing_shape = shape
+        pose = _pose(design, body, grid, strict=False)
+        if not np.all(np.isfinite(pose["reach"])) or pose["reach"].max() > 0.999:
+            return None, None, None
+        L, _, _, seg_com = _segment_dynamics(pose["R"], pose["O"], body, h, c, cd, cdd)
+        return L, seg_com, pose["R"][_PAD:-_PAD]
 
-    def boundary(time, level):  # E and its first two derivatives where the flight meets stance
-        return level - plan_spline(time), -rate_spline(time), -rate_spline(time, 1)
-
-    # Contacts whose stance lies inside the grid; before the first one the target is the plan's
-    # value (the grid starts well before the trial, so that start-up settles first).
-    first = int(np.searchsorted(on, t[0] + 1e-9))
-    target = L_plan.copy()
-    level = flight_level(first)
-    target[(t > off[first - 1]) & (t < on[first])] = level
-    q = np.array([1.0, 0.0, 0.0, 0.0])
-    quaternions = np.zeros((n, 4))
-    quaternions[0] = q
-    done = 0
-    target_half = interpolate.CubicSpline(t, target, axis=0)(half_t)
-
-    def advance(stop):
-        nonlocal done, q
-        stop = min(stop, n - 1)
-        if stop <= done:
-            return
-        part = _rk4_rotation(
-            q, h,
-            target[done : stop + 1].tolist(), target_half[done:stop].tolist(),
-            L_plan[done : stop + 1].tolist(), plan_half[done:stop].tolist(),
-            inv[done : stop + 1].tolist(), inv_half[done:stop].tolist(),
+    # Row weights (per sample, time-averaged) of the residual blocks.
+    root = math.sqrt(m)
+    weights = []
+    for k in range(3):
+        # The CoP near the CMP: L_dot_x = (CoP - CMP)_y f_z, L_dot_y = -(CoP - CMP)_x f_z, at
+        # the load plus _RUN_CMP_LOAD body weights (so that L_dot fades at both ends of stance).
+        cost = (
+            1.0 / (_RUN_CMP_OFFSET[k] * (f_z + _RUN_CMP_LOAD * mass * GRAVITY)) if k < 2
+            else np.full(m, 1.0 / _RUN_FREE_MOMENT)
         )  # fmt: skip
-        quaternions[done : stop + 1] = part
-        q = part[-1]
-        done = stop
-
-    start_flight = int(np.searchsorted(t, off[first - 1]))
-    advance(start_flight)  # the plan itself up to the first flight (Q stays I: L* = L_plan)
-    k = first
-    while k + 1 < len(contacts) and on[k + 1] <= t[-1]:  # whole cycles inside the grid
-        w = float(np.clip(q[0], -1.0, 1.0))
-        axis = q[1:] / max(float(np.linalg.norm(q[1:])), 1e-15)
-        theta = 2 * math.acos(abs(w)) * math.copysign(1.0, w) * axis
-        following = flight_level(k + 1)
-        stance = (t >= on[k]) & (t <= off[k])
-        flight = (t > off[k]) & (t < on[k + 1])
-        length = off[k] - on[k]
-        x = (t[stance] - on[k]) / length
-        e0 = boundary(on[k], level)
-        e1 = boundary(off[k], following)
-        if _RUN_MOMENTUM == "bridge":
-            bridge = _hermite2(x, *e0, *e1, length)
-            bump = _bump(x)
-            # Cycle mean of E (zero over the flight by its level's choice) -> bump amplitude.
-            wanted = -mean_inertia * theta / (2 * stride) * (on[k + 1] - on[k])
-            area = np.trapezoid(bump, t[stance]) if np.count_nonzero(stance) > 1 else 0.0
-            have = np.trapezoid(bridge, t[stance], axis=0) if area > 0 else 0.0
-            amplitude = (wanted - have) / area if area > 0 else np.zeros(3)
-            target[stance] = L_plan[stance] + bridge + bump[:, None] * amplitude
-        else:
-            # L*_dot = w (L_plan_dot + kappa): the moment about the CoM grows with the load, so
-            # the CoP stays near the foot; kappa makes L* arrive at the next flight's level, less
-            # a correction that turns Q back towards identity over two strides.
-            # A second load-shaped rate w (2u - 1) (no net change) sets the stance's mean of
-            # L* - L_plan: that mean turns Q, and is chosen to return Q towards identity.
-            tt = t[stance]
-            if len(tt) >= 3:
-                weight = load[stance]
-                cumulative = integrate.cumulative_simpson
-                grown = cumulative(weight[:, None] * L_plan_dot[stance], x=tt, axis=0, initial=0)
-                g1 = cumulative(weight, x=tt, initial=0.0)
-                g2 = cumulative(weight * (2 * x - 1), x=tt, initial=0.0)
-                kappa = (following - level - grown[-1] - 0.0) / max(g1[-1], 1e-12)
-                lam = np.zeros(3)
-                base = level + grown + g1[:, None] * kappa
-                wanted = -mean_inertia * theta / (2 * stride) * (on[k + 1] - on[k])
-                area = np.trapezoid(g2 - g2[-1] * g1 / max(g1[-1], 1e-12), tt)
-                if abs(area) > 1e-12:
-                    lam = (wanted - np.trapezoid(base - L_plan[stance], tt, axis=0)) / area
-                shape = g2 - g2[-1] * g1 / max(g1[-1], 1e-12)  # exactly no net change
-                target[stance] = base + shape[:, None] * lam
-            else:
-                target[stance] = level
-        target[flight] = following
-        nxt = int(np.searchsorted(t, on[k + 1]))  # first sample of the next stance
-        # L* leaves the flight level with zero slope and curvature: continue it flat for the
-        # few samples the spline below looks beyond (the next cycle then overwrites them).
-        target[nxt : nxt + 3] = following
-        lo = max(int(np.searchsorted(t, on[k])) - 3, 0)
-        hi = min(nxt + 3, n)
-        target_half[lo : hi - 1] = interpolate.CubicSpline(t[lo:hi], target[lo:hi], axis=0)(
-            half_t[lo : hi - 1]
+        weights.append(
+            (
+                np.where(flight, 1.0 / _RUN_FLIGHT_LDOT, 0.0) / root,
+                np.where(flight, 0.0, cost) / root,
+                np.full(m, 1.0 / (_RUN_MOMENTUM * root)),
+            )
         )
-        advance(nxt - 1)
-        level = following
-        k += 1
-    advance(n - 1)
-    return _quaternion_matrix(quaternions), target
+    size = 1.0 / (_RUN_CORRECTION_SCALE * root)
+    rate = 1.0 / (_RUN_CORRECTION_RATE_SCALE * root)
+    curvature = 1.0 / (_RUN_CORRECTION_ACCELERATION_SCALE * root)
+    shape_size = 1.0 / _RUN_SWING_SHAPE_SCALE
+
+    def offsets(L_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """CoP - CMP along and across the foot, (n,) each, m (0 where not guarded)."""
+        load_or_one = np.where(guarded, f_z, 1.0)
+        dx = np.where(guarded, -L_dot[:, 1] / load_or_one, 0.0)
+        dy = np.where(guarded, L_dot[:, 0] / load_or_one, 0.0)
+        return dx * heading[:, 0] + dy * heading[:, 1], -dx * heading[:, 1] + dy * heading[:, 0]
+
+    def excess(value: np.ndarray, band: np.ndarray) -> np.ndarray:
+        return np.maximum(value - band[:, 1], 0.0) + np.minimum(value - band[:, 0], 0.0)
+
+    def residual(L: np.ndarray, x: np.ndarray, shape: np.ndarray) -> np.ndarray:
+        L_dot = D @ L
+        a, b = offsets(L_dot)
+        parts = [
+            _RUN_GUARD_WEIGHT * excess(a, bands["along"]),
+            _RUN_GUARD_WEIGHT * excess(b, bands["across"]),
+        ]
+        for k in range(3):
+            w_flight, w_stance, w_L = weights[k]
+            parts += [stiffness * w_flight * L_dot[:, k], w_stance * L_dot[:, k], w_L * L[:, k]]
+        q_now, q_rate, q_acc = phi @ x, phi_dot @ x, phi_ddot @ x
+        for j in range(n_q):
+            parts += [size[j] * q_now[:, j], rate[j] * q_rate[:, j], curvature[j] * q_acc[:, j]]
+        parts.append(shape_size * shape)
+        return np.concatenate(parts)
+
+    epsilon = 1e-4
+    info: dict[str, float] = {}
+    x = np.zeros((n_b, n_q))
+    shape = np.zeros(n_p)
+    L, seg_com, rotations = evaluate(x, shape)
+    if L is None:
+        raise ComfusionError("internal: the running design cannot be posed")
+    stiffness = _RUN_STIFFNESS_START
+    r = residual(L, x, shape)
+    damping = 1e-3
+    for iteration in range(_RUN_ITERATIONS):
+        # Continuation: the flight condition stiffens over the first iterations, which keeps the
+        # search out of poor local minima.
+        previous = stiffness
+        stiffness = min(1.0, _RUN_STIFFNESS_START * 4.0**iteration)
+        if stiffness != previous:
+            r = residual(L, x, shape)
+        A = np.zeros((n_q, m, 3))
+        B = np.zeros((n_q, m, 3))
+        tensors = rotations @ inertia_local @ np.swapaxes(rotations, -1, -2)
+        for j in range(n_q):
+            step = x.copy()
+            step[0, j] += epsilon  # a constant offset of correction j
+            L_j, seg_com_j, rotations_j = evaluate(step, shape)
+            B[j] = (L_j - L) / epsilon
+            moved = (seg_com_j - seg_com) / epsilon
+            turned = _unskew((rotations_j - rotations) @ np.swapaxes(rotations, -1, -2)) / epsilon
+            A[j] = np.einsum("s,nsi->ni", masses, _cross(seg_com - c[:, None], moved)) + np.einsum(
+                "nsij,nsj->ni", tensors, turned
+            )
+        if iteration % 3 == 0:  # the swing shape acts nearly linearly: refresh now and then
+            S_p = np.zeros((n_p, m, 3))
+            for k in range(n_p):
+                step = shape.copy()
+                step[k] += epsilon
+                S_p[k] = (evaluate(x, step)[0] - L) / epsilon
+        rows = []
+        G_dots = []
+        for k in range(3):
+            # Sensitivity of L[:, k]: sum_j A_jk phi_dot + B_jk phi for q, then the swing shape.
+            G = np.hstack(
+                [A[j, :, k, None] * phi_dot + B[j, :, k, None] * phi for j in range(n_q)]
+                + [S_p[:, :, k].T]
+            )
+            G_dot = D @ G
+            G_dots.append(G_dot)
+            w_flight, w_stance, w_L = weights[k]
+            rows += [stiffness * w_flight[:, None] * G_dot, w_stance[:, None] * G_dot]
+            rows.append(w_L[:, None] * G)
+        # The one-sided CoP rows, active where the CoP is off its band.
+        a, b = offsets(D @ L)
+        inv = np.where(guarded, 1.0 / np.where(guarded, f_z, 1.0), 0.0)
+        d_x, d_y = -G_dots[1] * inv[:, None], G_dots[0] * inv[:, None]
+        d_a = d_x * heading[:, :1] + d_y * heading[:, 1:]
+        d_b = -d_x * heading[:, 1:] + d_y * heading[:, :1]
+        active_a = (excess(a, bands["along"]) != 0)[:, None]
+        active_b = (excess(b, bands["across"]) != 0)[:, None]
+        guard_rows = [_RUN_GUARD_WEIGHT * d_a * active_a, _RUN_GUARD_WEIGHT * d_b * active_b]
+        rows = guard_rows + rows
+        n_x = n_b * n_q
+        for j in range(n_q):
+            for basis, scale in ((phi, size[j]), (phi_dot, rate[j]), (phi_ddot, curvature[j])):
+                block = np.zeros((m, n_x + n_p))
+                block[:, j * n_b : (j + 1) * n_b] = scale * basis
+                rows.append(block)
+        block = np.zeros((n_p, n_x + n_p))
+        block[:, n_x:] = shape_size * np.eye(n_p)
+        rows.append(block)
+        J = np.vstack(rows)
+        normal, gradient = J.T @ J, J.T @ r
+        scale = np.diag(normal).copy()
+        # Levenberg-Marquardt: damp the step until the true (nonlinear) cost decreases.
+        for _ in range(12):
+            solution = np.linalg.solve(normal + damping * np.diag(scale), -gradient)
+            trial_x = x + solution[:n_x].reshape(n_q, n_b).T
+            trial_p = shape + solution[n_x:]
+            L_t, seg_t, rot_t = evaluate(trial_x, trial_p)
+            if L_t is not None:
+                r_t = residual(L_t, trial_x, trial_p)
+                if r_t @ r_t < r @ r:
+                    damping = max(damping / 4, 1e-9)
+                    break
+            damping *= 6
+        else:
+            break
+        improvement = 1 - (r_t @ r_t) / (r @ r)
+        x, shape, L, seg_com, rotations, r = trial_x, trial_p, L_t, seg_t, rot_t, r_t
+        info["iterations"] = iteration + 1
+        if stiffness == 1.0 and (improvement < 1e-3 or (improvement < 0.01 and damping < 1e-4)):
+            break
+    design.angles = _with_corrections(base, _Fourier(t0, stride, K, x))
+    design.swing_shape = shape
+    L_dot = D @ L
+    q = phi @ x
+    info["flight_L_dot_nm"] = float(np.abs(L_dot[flight]).max()) if flight.any() else 0.0
+    info["peak_L_kg_m2_s"] = float(np.linalg.norm(L, axis=1).max())
+    for j, name in enumerate(_RUN_CORRECTIONS):
+        info[f"{name}_correction_deg"] = float(np.degrees(np.abs(q[:, j]).max()))
+    info["swing_shape_max_deg"] = float(np.degrees(np.abs(shape).max()))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        offset = np.hypot(L_dot[:, 0], L_dot[:, 1]) / f_z
+    loaded = f_z > 0.2 * mass * GRAVITY
+    info["cmp_offset_max_m"] = float(offset[loaded].max()) if loaded.any() else 0.0
+    return info
 
 
 # ----------------------------------------------------------------------------------------------
@@ -2081,40 +2553,15 @@ def simulate(config: SimulationConfig | None = None) -> Simulation:
     running = cfg.scenario == "treadmill-run"
     span = (-1.5, n_analog * h + 0.5)
     design = _calibrated_design(cfg, body, design_seed, *span)
-    # Padded sample grid (the 8th-order differences need _PAD samples on each side). Running
-    # also needs a run-in for the momentum control and a second padding for its own differences.
-    pre = round(1.2 * design.stride_s / h) if running else 0
-    extra = _PAD if running else 0
-    post = pre  # the last whole cycle of the momentum control ends beyond the trial
-    samples = np.arange(-_PAD - extra - pre, n_analog + _PAD + extra + post)
-    t_ext = samples * h
-    pose = _pose(design, body, t_ext)
-    c_ext, cd_ext, cdd_ext = design.com(t_ext)
+    # Padded sample grid: the 8th-order differences need _PAD samples on each side.
+    t_pad = np.arange(-_PAD, n_analog + _PAD) * h
+    pose = _pose(design, body, t_pad)
+    c_ext, cd_ext, cdd_ext = design.com(t_pad)
     R, O = pose["R"], pose["O"]
     diagnostics: dict[str, Any] = {"max_leg_extension": float(pose["reach"].max())}
-    feet_ext = pose["feet"]
     if running:
-        inner = slice(_PAD, len(t_ext) - _PAD)
-        L_plan, L_plan_dot, inertia, _ = _segment_dynamics(
-            R, O, body, h, c_ext[inner], cd_ext[inner], cdd_ext[inner]
-        )
-        Q, _ = _momentum_rotation(
-            t_ext[inner], L_plan, L_plan_dot, inertia, design.load_shape(t_ext[inner]),
-            design.contacts, design.stride_s,
-        )  # fmt: skip
-        # Every segment rotates by Q about the CoM; the run-in is then dropped.
-        c_in = c_ext[inner]
-        R = Q[:, None] @ R[inner]
-        O = c_in[:, None] + np.einsum("nij,nsj->nsi", Q, O[inner] - c_in[:, None])
-        keep = slice(pre, len(t_ext) - 2 * _PAD - post)
-        R, O = R[keep], O[keep]
-        t_pad = t_ext[inner][keep]
-        c_ext, cd_ext, cdd_ext = (x[inner][keep] for x in (c_ext, cd_ext, cdd_ext))
-        feet_ext = {side: {k: v[inner][keep] for k, v in feet_ext[side].items()} for side in "lr"}
-        cosine = np.clip((np.trace(Q, axis1=1, axis2=2) - 1) / 2, -1.0, 1.0)
-        diagnostics["max_momentum_rotation_deg"] = float(np.degrees(np.arccos(cosine[pre:])).max())
-    else:
-        t_pad = t_ext
+        diagnostics["momentum_design"] = dict(design.momentum)
+    feet_ext = pose["feet"]
     t = t_pad[_PAD:-_PAD]
     c, cd, cdd = (x[_PAD:-_PAD] for x in (c_ext, cd_ext, cdd_ext))
     L, L_dot, _, seg_com = _segment_dynamics(R, O, body, h, c, cd, cdd)
@@ -2137,8 +2584,9 @@ def simulate(config: SimulationConfig | None = None) -> Simulation:
     force = cfg.body_mass_kg * (cdd + gravity)
     moment = cfg.body_mass_kg * np.cross(c, cdd + gravity) + L_dot
     if running:
-        # Zero by construction in flight (L is held constant there); the finite differences of
-        # the segment motion deviate by < 1 N·m next to touch-down and toe-off.
+        # Zero by construction in flight (the momentum design holds L constant there); the
+        # finite differences of the segment motion deviate by a few N·m at most, next to
+        # touch-down and toe-off.
         force[flight] = 0.0
         moment[flight] = 0.0
         diagnostics["flight_max_abs_L_dot_fd_nm"] = float(np.abs(L_dot[flight]).max())
@@ -2164,7 +2612,18 @@ def simulate(config: SimulationConfig | None = None) -> Simulation:
     events = _events(design, cfg)
     diagnostics.update(
         _diagnostics(
-            cfg, body, design, rotations, origins, c, foot_force, foot_cop, contact, L_dot, force
+            cfg,
+            body,
+            design,
+            rotations,
+            origins,
+            c,
+            foot_force,
+            foot_cop,
+            contact,
+            L_dot,
+            force,
+            L,
         )
     )
     processing = dict(body.measurements) if cfg.write_processing else {}
@@ -2369,9 +2828,33 @@ def _events(design: _Design, cfg) -> tuple[tuple[str, str, float], ...]:
     return tuple(sorted(events, key=lambda e: (e[2], e[1], e[0])))
 
 
+def _stance_slip(body, design, rotations, origins, contact, cfg) -> float:
+    """Largest horizontal travel (m) of a sole point (heel, metatarsal heads, toe tip; both
+    edges) over the belt or floor while it touches the floor (within 1 mm) during one contact.
+    Walking includes its designed heel slide just after heel strike."""
+    sole = _sole(body)
+    t = np.arange(len(origins)) / cfg.analog_rate_hz
+    worst = 0.0
+    for k, side in enumerate("lr"):
+        s = SEGMENTS.index(f"foot_{side}")
+        edges = np.flatnonzero(np.diff(np.r_[0, contact[:, k].astype(int), 0]))
+        for start, stop in zip(edges[0::2], edges[1::2], strict=True):
+            for name in ("heel", "pivot", "toe"):
+                for z in (-body.foot["half_width"], body.foot["half_width"]):
+                    p = origins[start:stop, s] + _apply(
+                        rotations[start:stop, s], sole[name] + np.array([0.0, 0.0, z])
+                    )
+                    on = p[:, 2] < 1e-3
+                    if np.count_nonzero(on) > 1:
+                        ground = p[on, :2] + np.outer(t[start:stop][on], [design.belt_speed, 0])
+                        worst = max(worst, float(np.ptp(ground, axis=0).max()))
+    return worst
+
+
 def _diagnostics(
-    cfg, body, design, rotations, origins, com, foot_force, foot_cop, contact, L_dot, force
-):
+    cfg, body, design, rotations, origins, com, foot_force, foot_cop, contact, L_dot, force,
+    angular_momentum,
+):  # fmt: skip
     """Numbers showing that the trial is physical, and the bias a table-based model starts with."""
     out: dict[str, Any] = {}
     ratio = round(cfg.analog_rate_hz / cfg.point_rate_hz)
@@ -2411,6 +2894,17 @@ def _diagnostics(
                 p = origins[:, s] + _apply(rotations[:, s], point + np.array([0, 0, z]))
                 lowest = min(lowest, float(p[:, 2].min()))
     out["lowest_sole_point_m"] = lowest
+    # The toe tips (a rigid walking foot rolling over the metatarsal heads dips them into the
+    # floor; a running foot rolls over them).
+    out["lowest_toe_tip_m"] = min(
+        float(
+            (origins[:, s] + _apply(rotations[:, s], sole["toe"] + np.array([0, 0, z])))[:, 2].min()
+        )
+        for s in (SEGMENTS.index("foot_l"), SEGMENTS.index("foot_r"))
+        for z in (-body.foot["half_width"], body.foot["half_width"])
+    )
+    out["stance_slip_max_m"] = _stance_slip(body, design, rotations, origins, contact, cfg)
+    out["peak_angular_momentum_kg_m2_s"] = float(np.linalg.norm(angular_momentum, axis=1).max())
     flight = ~contact.any(axis=1)
     out["flight_fraction"] = float(flight.mean())
     if np.any(flight):

@@ -21,6 +21,9 @@ TRIALS = {
         scenario="standing", duration_s=5.0, seed=3, n_plates=1, plate_type=4
     ),
     "overground_walk": SimulationConfig(scenario="overground-walk", duration_s=5.0, seed=4),
+    "treadmill_run_split": SimulationConfig(
+        scenario="treadmill-run", duration_s=5.0, seed=5, n_plates=2
+    ),
 }
 
 

@@ -143,12 +143,6 @@ def test_ten_minute_trial_runs_in_memory_bounded_by_the_file_size(tmp_path):
     assert report["growth_mb"] < 30 * file_mb, (report, file_mb)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="_c3dwrite.write_c3d (via ezc3d add_event) writes more than 255 events into a file "
-    "that ezc3d cannot read back: a walk longer than about 70 s has more foot events than one "
-    "C3D parameter dimension (a byte) can count",
-)
 def test_a_long_simulated_trial_with_many_events_can_be_read_back(walk, tmp_path):
     # 300 foot events: what a 83 s simulated walk carries (1.8 steps/s, strike and off each).
     times = np.arange(300) * 0.02
