@@ -139,6 +139,9 @@ def tables(name: str, sex: str, as_json: bool) -> None:
 )
 @click.option("--max-gap", type=int, default=10, show_default=True, help="Frames filled in gaps.")
 @click.option("--components", is_flag=True, help="Also output the three filtered contributions.")
+@click.option(
+    "--segments", is_flag=True, help="Also output each segment's CoM (its mass goes in the record)."
+)
 @click.option("--jobs", type=int, default=None, help="Worker processes [default: CPU count].")
 @click.option("--dask", "dask_address", help="Submit to a Dask scheduler at this address.")
 @click.option("--overwrite", is_flag=True, help="Redo trials whose output is up to date.")

@@ -97,6 +97,11 @@ def _columns(estimate: Estimate) -> list[tuple[str, np.ndarray, int | None]]:
     for name, values in (estimate.components or {}).items():
         for axis, column in zip("xyz", values.T, strict=True):
             columns.append((f"{name}_{axis}", column, _DECIMALS["part"]))
+    if estimate.segment_com is not None:
+        for k, name in enumerate(estimate.segment_names):
+            for axis in range(3):
+                values = estimate.segment_com[:, k, axis]
+                columns.append((f"seg_{name}_{'xyz'[axis]}", values, _DECIMALS["com"]))
     return columns
 
 
@@ -183,6 +188,14 @@ def provenance(estimate: Estimate, fingerprint: str | None = None) -> dict:
         "point_rate_hz": estimate.point_rate_hz,
         "analog_rate_hz": estimate.analog_rate_hz,
         "vertical_axis": estimate.vertical_axis,
+        "segment_mass_kg": (
+            None
+            if estimate.segment_mass_kg is None
+            else {
+                name: round(float(m), 4)
+                for name, m in zip(estimate.segment_names, estimate.segment_mass_kg, strict=True)
+            }
+        ),
         "units": {"position": "m", "acceleration": "m/s^2", "force": "N", "time": "s"},
         "notes": list(estimate.notes),
     }
@@ -208,6 +221,12 @@ def _hdf5_group(handle, estimate: Estimate, record: dict, name: str) -> None:
     group.create_dataset("wrench_complete", data=estimate.wrench_complete.astype(np.int8))
     for key, values in (estimate.components or {}).items():
         group.create_dataset(key, data=values, compression="gzip", shuffle=True)
+    if estimate.segment_com is not None:
+        segments = group.create_dataset(
+            "segment_com", data=estimate.segment_com, compression="gzip", shuffle=True
+        )
+        segments.attrs["units"] = "m"
+        segments.attrs["segment_names"] = list(estimate.segment_names)
     units = {
         "frame": "1",
         "time": "s",

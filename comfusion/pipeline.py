@@ -79,6 +79,7 @@ class Options:
     zero: str = "auto"  # "auto", "off" or "START:END" seconds
     max_gap_frames: int = 10
     components: bool = False
+    segments: bool = False  # also output each segment's CoM and mass
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -133,6 +134,9 @@ class Estimate:
     components: dict[str, np.ndarray] | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
     crossovers_hz: np.ndarray | None = None  # (3, 2) per lab axis: f1, f2 actually used
+    segment_names: tuple[str, ...] = ()
+    segment_com: np.ndarray | None = None  # (n, S, 3) m, with Options(segments=True)
+    segment_mass_kg: np.ndarray | None = None  # (S,) kg, from the mass used
 
     @property
     def n_frames(self) -> int:
@@ -528,6 +532,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         mass_kg=options.mass_kg or trial.subject.body_mass_kg,
         hip=options.hip,
         max_gap_frames=options.max_gap_frames,
+        segments=options.segments,
         vertical=signals.up.unit if signals is not None and signals.up.detected else None,
     )
     notes += list(body.notes)
@@ -648,6 +653,13 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
 
 def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
     """An Estimate with the fields every branch shares filled in."""
+    if options.segments:
+        mass = fields.get("mass_kg")
+        fields["segment_names"] = tuple(body.segment_names)
+        fields["segment_com"] = body.segment_com
+        fields["segment_mass_kg"] = (
+            None if mass is None else np.asarray(body.segment_mass_fraction) * mass
+        )
     return Estimate(
         path=trial.path,
         frame=trial.frame_numbers,

@@ -37,6 +37,7 @@ def _options(settings: dict):
         zero=settings["zero"],
         max_gap_frames=settings["max_gap"],
         components=settings["components"],
+        segments=settings["segments"],
     )
 
 

@@ -213,3 +213,29 @@ def test_interrupted_run_leaves_no_partial_file(tmp_path):
         assert len(table) == read_trial(walk).n_frames
     # a write cut by SIGKILL can only leave a hidden temporary, never a file that looks valid
     assert all(p.name.startswith(".") for p in out.rglob("*.part"))
+
+
+def test_a_trial_without_plates_needs_the_kinematic_method(tmp_path):
+    """Plug-in Gait markers but no FORCE_PLATFORM: the default method fails in one line,
+    --method kinematic writes kin."""
+    from c3d_factory import write_c3d
+
+    walk, _ = simulated("treadmill-walk", 4.0, seed=41)
+    trial = read_trial(walk)
+    path = write_c3d(
+        tmp_path / "markers_only.c3d",
+        labels=list(trial.labels),
+        points=trial.points * 1000.0,
+        point_rate=trial.point_rate_hz,
+        processing={"Bodymass": 75.0},
+    )
+    failed = cli("run", path, "-o", tmp_path / "a.csv")
+    assert failed.exit_code == 1
+    assert (
+        "markers_only.c3d: the trial has no force plates (use --method kinematic)" in failed.stderr
+    )
+    done = cli("run", path, "-o", tmp_path / "b.csv", "--method", "kinematic")
+    assert done.exit_code == 0
+    table = pd.read_csv(tmp_path / "b.csv")
+    np.testing.assert_array_equal(table["com_x"], table["kin_x"])
+    assert table["grf_z"].isna().all() and (table["contact"] == 0).all()

@@ -202,3 +202,13 @@ def test_real_jump_mid_flight_acceleration():
 def test_shared_data_is_optional():
     """The real-data tests above skip cleanly when ../shared is absent (documented here)."""
     assert SHARED_DATA.name == "data"
+
+
+def test_segments_on_request_add_up_to_kin():
+    path, _ = simulated("standing", 4.0, seed=27)
+    est = run(path, segments=True)
+    assert est.segment_com.shape == (est.n_frames, len(est.segment_names), 3)
+    assert est.segment_mass_kg.sum() == pytest.approx(est.mass_kg)
+    weighted = np.einsum("nsk,s->nk", est.segment_com, est.segment_mass_kg) / est.mass_kg
+    np.testing.assert_allclose(weighted, est.kin, atol=1e-9)
+    assert run(path).segment_com is None
