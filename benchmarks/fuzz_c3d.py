@@ -97,6 +97,7 @@ def main() -> int:
     causes: collections.Counter = collections.Counter()
     kinds: collections.Counter = collections.Counter()
     violations = []
+    slowest: list[tuple[float, str, str]] = []
     start = time.perf_counter()
     made = 0
     while made < args.cases:
@@ -116,7 +117,8 @@ def main() -> int:
             outcomes[record["status"]] += 1
             if record["status"] == "failed":
                 cause = record["error"].split(": ", 1)[-1]
-                causes[re.sub(r"[\d.]+", "N", cause)[:80]] += 1
+                causes[re.sub(r"\b\d+(\.\d+)?(e[+-]?\d+)?\b", "N", cause)[:80]] += 1
+            slowest.append((record.get("seconds") or 0.0, name, record["status"]))
         made += size
         print(f"{made} cases, {time.perf_counter() - start:.0f} s", file=sys.stderr)
     print(f"cases: {made} ({dict(kinds)}), seed {args.seed}")
@@ -124,6 +126,8 @@ def main() -> int:
     print("most common failure causes:")
     for cause, count in causes.most_common(15):
         print(f"  {count:5d}  {cause}")
+    slowest.sort(reverse=True)
+    print("slowest cases: " + ", ".join(f"{n} {t:.1f} s ({st})" for t, n, st in slowest[:5]))
     print(f"rule violations: {len(violations)}")
     for problem in violations[:20]:
         print("  " + problem)

@@ -271,10 +271,30 @@ def run_tasks(
 
 def _run_alone(task: Task, context, worker) -> TaskResult:
     with futures.ProcessPoolExecutor(1, mp_context=context) as pool:
+        started = time.monotonic()
         try:
-            return pool.submit(worker, task).result()
+            return pool.submit(worker, task).result(timeout=_time_limit(task))
         except futures.process.BrokenProcessPool as error:
             return _crashed(task, str(error) or "crashed")
+        except futures.TimeoutError:
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.kill()
+            return _timed_out(task, time.monotonic() - started)
+
+
+# A trial that takes longer than this in its worker is stopped and reported (a corrupted file
+# can make the C3D library loop or allocate for minutes): a base plus a generous time per MB
+# (a 10-minute trial of 60 MB takes about 10 s).
+TASK_TIMEOUT_BASE_S = 120.0
+TASK_TIMEOUT_PER_MB_S = 20.0
+
+
+def _time_limit(task: Task) -> float:
+    try:
+        size_mb = task.trial.stat().st_size / 1e6
+    except OSError:
+        size_mb = 0.0
+    return TASK_TIMEOUT_BASE_S + TASK_TIMEOUT_PER_MB_S * size_mb
 
 
 def _run_in_pool(tasks: list[Task], jobs: int, on_result, worker) -> None:
@@ -286,21 +306,46 @@ def _run_in_pool(tasks: list[Task], jobs: int, on_result, worker) -> None:
     while queue:
         suspects: list[Task] = []
         with futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
-            in_flight: dict[futures.Future, Task] = {}
+            in_flight: dict[futures.Future, tuple[Task, float]] = {}
             while (queue or in_flight) and not suspects:
                 while queue and len(in_flight) < jobs:
                     task = queue.popleft()
-                    in_flight[pool.submit(worker, task)] = task
-                done, _ = futures.wait(in_flight, return_when=futures.FIRST_COMPLETED)
+                    in_flight[pool.submit(worker, task)] = (task, time.monotonic())
+                done, _ = futures.wait(in_flight, timeout=1.0, return_when=futures.FIRST_COMPLETED)
                 for future in done:
-                    task = in_flight.pop(future)
+                    task, _ = in_flight.pop(future)
                     try:
                         on_result(future.result())
                     except futures.process.BrokenProcessPool:
                         suspects.append(task)
-            suspects.extend(in_flight.values())
+                late = [
+                    f
+                    for f, (t, started) in in_flight.items()
+                    if time.monotonic() - started > _time_limit(t)
+                ]
+                if late:
+                    # stop the workers (the only way to interrupt one); the late trials fail,
+                    # the others in flight go back to the queue, blameless
+                    for process in list(getattr(pool, "_processes", {}).values()):
+                        process.kill()
+                    for future in late:
+                        task, started = in_flight.pop(future)
+                        on_result(_timed_out(task, time.monotonic() - started))
+                    queue.extendleft(t for t, _ in reversed(list(in_flight.values())))
+                    in_flight.clear()
+                    break
+            suspects.extend(t for t, _ in in_flight.values())
         for task in suspects:  # alone, so that a crash is pinned on the trial that caused it
             on_result(_run_alone(task, context, worker))
+
+
+def _timed_out(task: Task, seconds: float) -> TaskResult:
+    return TaskResult(
+        file=str(task.trial),
+        status="failed",
+        error=f"{task.trial}: stopped after {seconds:.0f} s (the C3D library did not finish)",
+        seconds=round(seconds, 3),
+    )
 
 
 def _run_on_dask(tasks: list[Task], address: str, on_result, worker) -> None:

@@ -119,7 +119,9 @@ def check_c3d_layout(path: str | Path) -> C3DLayout:
         raise ComfusionError(f"corrupt C3D header: data section at block {data_start_block}")
     if data_start_block - 1 < param_block - 1 + n_blocks:
         raise ComfusionError("corrupt C3D header: data section overlaps the parameter section")
-    n_records = sum(1 for _ in parameter_records(section, endian, param_offset))
+    records = list(parameter_records(section, endian, param_offset))
+    _check_counts(records, section, endian, param_offset, n_points, analog_per_frame)
+    n_records = len(records)
     return C3DLayout(
         processor=processor,
         n_points=n_points,
@@ -133,6 +135,51 @@ def check_c3d_layout(path: str | Path) -> C3DLayout:
         file_size=size,
         n_parameter_records=n_records,
     )
+
+
+def _first_int(record, section: bytes, endian: str, base: int) -> int | None:
+    """The first value of an integer (or byte, or float) parameter record."""
+    offset = record.data_offset - base
+    if record.data_type == 2 and offset + 2 <= len(section):
+        return struct.unpack_from(endian + "h", section, offset)[0]
+    if record.data_type == 1 and offset + 1 <= len(section):
+        return struct.unpack_from("b", section, offset)[0]
+    if record.data_type == 4 and offset + 4 <= len(section):
+        value = struct.unpack_from(endian + "f", section, offset)[0]
+        return int(value) if value == value and abs(value) < 2**31 else -1
+    return None
+
+
+def _check_counts(records, section, endian, base, n_points, analog_per_frame) -> None:
+    """Counts the reader allocates from must agree with the header and be sane: POINT:USED
+    and ANALOG:USED against the header, ROTATION:USED and RATIO non-negative and small (a
+    corrupted count otherwise makes ezc3d allocate gigabytes and fail after minutes)."""
+    groups = {-r.group_id: r.name.upper() for r in records if r.group_id < 0}
+    values = {}
+    for record in records:
+        if record.group_id > 0 and record.data_type != -1 and record.dimensions in ((), (1,)):
+            key = (groups.get(record.group_id), record.name.upper())
+            values[key] = _first_int(record, section, endian, base)
+    used = values.get(("POINT", "USED"))
+    if used is not None and used != n_points:
+        raise ComfusionError(
+            f"corrupt C3D file: POINT:USED is {used} but the header counts {n_points} points"
+        )
+    channels = values.get(("ANALOG", "USED"))
+    if channels is not None and (channels < 0 or (channels == 0) != (analog_per_frame == 0)):
+        raise ComfusionError(
+            f"corrupt C3D file: ANALOG:USED is {channels} but the header stores "
+            f"{analog_per_frame} analog values per frame"
+        )
+    if channels and analog_per_frame % channels:
+        raise ComfusionError(
+            f"corrupt C3D file: {analog_per_frame} analog values per frame is not a whole "
+            f"number of samples of ANALOG:USED = {channels} channels"
+        )
+    for name in ("USED", "RATIO"):
+        value = values.get(("ROTATION", name))
+        if value is not None and not 0 <= value <= 10_000:
+            raise ComfusionError(f"corrupt C3D file: ROTATION:{name} is {value}")
 
 
 @dataclass(frozen=True)

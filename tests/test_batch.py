@@ -239,3 +239,29 @@ def test_a_trial_without_plates_needs_the_kinematic_method(tmp_path):
     table = pd.read_csv(tmp_path / "b.csv")
     np.testing.assert_array_equal(table["com_x"], table["kin_x"])
     assert table["grf_z"].isna().all() and (table["contact"] == 0).all()
+
+
+def hang_on_walk(task: Task):
+    """A worker that never finishes one trial (a C library looping on a corrupt file)."""
+    import time as _time
+
+    from comfusion.batch import process_task
+
+    if task.trial.name == "walk.c3d":
+        _time.sleep(3600)
+    return process_task(task)
+
+
+def test_a_trial_that_hangs_is_stopped_and_the_others_go_on(session, tmp_path, monkeypatch):
+    import comfusion.batch as batch
+
+    monkeypatch.setattr(batch, "TASK_TIMEOUT_BASE_S", 8.0)
+    monkeypatch.setattr(batch, "TASK_TIMEOUT_PER_MB_S", 0.0)
+    trials = expand_inputs([str(session)])
+    tasks, _ = plan_tasks(trials, f"{tmp_path}/out/", "csv", Options())
+    results = []
+    run_tasks(tasks, 2, results.append, worker=hang_on_walk)
+    by_name = {Path(r.file).name: r for r in results}
+    assert len(results) == 4
+    assert by_name["walk.c3d"].status == "failed" and "stopped after" in by_name["walk.c3d"].error
+    assert by_name["STAND.C3D"].status == "done"
