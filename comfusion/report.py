@@ -636,7 +636,9 @@ def _figure_com_cop(trial: TrialResult) -> bytes:
     plane.legend(loc="best", fontsize=8, framealpha=0.8)
 
     gap = trial.com[:, [first, second]] - trial.cop[:, [first, second]]
-    flight = _shade(distance_axis, ~trial.contact, trial.time, _FLIGHT_COLOUR, 0.25)
+    flight = _shade(
+        distance_axis, ~trial.contact & trial.wrench_complete, trial.time, _FLIGHT_COLOUR, 0.25
+    )
     incomplete = _shade(
         distance_axis, ~trial.wrench_complete & trial.contact, trial.time, _INCOMPLETE_COLOUR, 0.22
     )
@@ -663,7 +665,7 @@ def _figure_force(trial: TrialResult) -> bytes:
     """Vertical GRF and |GRF| against time, contact/flight and wrench-incomplete shading."""
     up, sign, _ = _vertical(trial.settings)
     figure, (axis,) = _new_figure(8.0, 3.8)
-    flight = _shade(axis, ~trial.contact, trial.time, _FLIGHT_COLOUR, 0.25)
+    flight = _shade(axis, ~trial.contact & trial.wrench_complete, trial.time, _FLIGHT_COLOUR, 0.25)
     incomplete = _shade(
         axis, ~trial.wrench_complete & trial.contact, trial.time, _INCOMPLETE_COLOUR, 0.22
     )
@@ -730,8 +732,8 @@ _FIGURES = (
     ),
     (
         _figure_force,
-        "Vertical ground reaction and its norm; grey: no contact (flight), orange: contact with "
-        "an incomplete wrench.",
+        "Vertical ground reaction and its norm; grey: flight (no contact, the wrench complete), "
+        "orange: the wrench incomplete (a foot on the floor off the plates).",
     ),
 )
 
