@@ -63,11 +63,13 @@ class TaskResult:
     error: str | None = None
     warnings: list[str] = dataclasses.field(default_factory=list)
     estimate: object | None = None  # only when the parent must write it
+    stdout_text: str | None = None  # the CSV for -o -, written by the parent
 
     def log_record(self) -> dict:
         """JSON-ready record (without the arrays)."""
         record = dataclasses.asdict(self)
         record.pop("estimate")
+        record.pop("stdout_text")
         return record
 
 
@@ -207,15 +209,19 @@ def process_task(task: Task) -> TaskResult:
 
     start = time.perf_counter()
     try:
-        from .export import write_estimate
+        from .export import csv_text, write_estimate
         from .pipeline import estimate
 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", DataWarning)
             result_estimate = estimate(task.trial, task.options)
-        if not task.return_estimate or task.output is not None:
+        text = None
+        if task.output is None and not task.return_estimate:
+            text = csv_text(result_estimate)  # -o -: the parent writes it to its stdout
+        elif task.output is not None:
             write_estimate(result_estimate, task.output, task.fmt, task.fingerprint)
         result = _summary(task, result_estimate, time.perf_counter() - start)
+        result.stdout_text = text
         if task.return_estimate and task.output is None:
             result.estimate = result_estimate
         result.warnings = [
@@ -254,7 +260,9 @@ def run_tasks(
     """Run ``process_task`` over ``tasks`` and report each result through ``on_result`` (in the
     parent, in completion order).
 
-    One trial runs in this process. Several run in worker processes, at most ``jobs`` at a time:
+    Trials run in worker processes, at most ``jobs`` at a time (one trial too: the command line
+    process never imports the science stack, so a worker costs it little, and a crash of the C3D
+    library then still ends as a one-line error):
     a worker that dies (a segmentation fault in a C library, killed by the OS) breaks the pool;
     the trials that were in flight are then rerun one at a time in fresh single-worker pools, so
     that exactly the trial that kills its worker is reported as failed, and the rest go on.
@@ -263,10 +271,8 @@ def run_tasks(
     worker = worker or process_task
     if dask_address:
         _run_on_dask(tasks, dask_address, on_result, worker)
-    elif len(tasks) == 1:
-        on_result(worker(tasks[0]))
     else:
-        _run_in_pool(tasks, max(1, jobs), on_result, worker)
+        _run_in_pool(tasks, max(1, min(jobs, len(tasks))), on_result, worker)
 
 
 def _run_alone(task: Task, context, worker) -> TaskResult:

@@ -23,6 +23,7 @@ from .pipeline import Estimate
 __all__ = [
     "CSV_COLUMNS",
     "atomic_path",
+    "csv_text",
     "estimate_table",
     "file_sha256",
     "provenance",
@@ -118,7 +119,7 @@ def estimate_table(estimate: Estimate):
     )
 
 
-def _csv_text(estimate: Estimate) -> str:
+def csv_text(estimate: Estimate) -> str:
     """The CSV as text: fixed decimals per quantity, NaN as ``NaN`` (one formatting pass over
     the rows; several times faster than pandas and without its import)."""
     columns = _columns(estimate)
@@ -136,7 +137,7 @@ def write_csv(estimate: Estimate, destination: str | Path) -> None:
 
     Positions in m with 6 decimals (1 µm), accelerations with 5, forces with 3; NaN is written as
     ``NaN`` (pandas, MATLAB's readtable and R read it as missing)."""
-    text = _csv_text(estimate)
+    text = csv_text(estimate)
     if str(destination) == "-":
         sys.stdout.write(text)
         sys.stdout.flush()

@@ -84,6 +84,9 @@ def run_command(inputs, output, fmt, **settings) -> int:
 
     def on_result(result: TaskResult) -> None:
         results.append(result)
+        if result.stdout_text is not None:
+            click.echo(result.stdout_text, nl=False)
+            result.stdout_text = None
         if result.estimate is not None:
             study_estimates.append((result.estimate, tasks[0].fingerprint))
             result.estimate = None
