@@ -149,10 +149,9 @@ def stage_times(path: Path, out_dir: Path, repeats: int) -> dict[str, float]:
     """Seconds per stage (best of ``repeats``) of one trial, in one process."""
     import ezc3d
 
-    from comfusion.body import compute_kinematic_com
     from comfusion.export import write_estimate
     from comfusion.filters import fuse_zero_phase
-    from comfusion.pipeline import Options, estimate, estimate_trial, plate_signals
+    from comfusion.pipeline import Options, estimate, estimate_trial, kinematic_com, plate_signals
     from comfusion.trial import read_trial
 
     options = Options()
@@ -162,19 +161,7 @@ def stage_times(path: Path, out_dir: Path, repeats: int) -> dict[str, float]:
     times["numpy_read"], _ = best_of(lambda: numpy_read(path), repeats)
     times["read"], trial = best_of(lambda: read_trial(path), repeats)
     times["plates"], signals = best_of(lambda: plate_signals(trial, options.zero), repeats)
-    times["body"], _ = best_of(
-        lambda: compute_kinematic_com(
-            trial,
-            markerset=options.markerset,
-            table=options.table,
-            sex=options.sex,
-            mass_kg=options.mass_kg or trial.subject.body_mass_kg,
-            hip=options.hip,
-            max_gap_frames=options.max_gap_frames,
-            vertical=signals.up.unit if signals.up.detected else None,
-        ),
-        repeats,
-    )
+    times["body"], _ = best_of(lambda: kinematic_com(trial, options, signals), repeats)
     times["estimate_trial"], result = best_of(lambda: estimate_trial(trial, options), repeats)
     times["fusion"] = max(0.0, times["estimate_trial"] - times["plates"] - times["body"])
     # What the per-trial crossover choice (--crossover auto, the zero-phase default) adds.

@@ -45,6 +45,7 @@ __all__ = [
     "PlateSignals",
     "estimate",
     "estimate_trial",
+    "kinematic_com",
     "plate_signals",
     "resolve_mass",
 ]
@@ -515,16 +516,12 @@ def _lab_axes_crossovers(auto, up: np.ndarray) -> np.ndarray:
     return out
 
 
-def estimate_trial(trial: Trial, options: Options) -> Estimate:
-    """Fused CoM of a read trial (see the module docstring for the chain)."""
+def kinematic_com(trial: Trial, options: Options, signals: PlateSignals | None):
+    """The body model's CoM with the run's settings (``comfusion.body.KinematicCoM``); the
+    vertical detected from the plates orients the upright HAT of lower-body marker sets."""
     from .body import compute_kinematic_com
 
-    fs = trial.point_rate_hz
-    notes: list[str] = list(trial.notes)
-    n = trial.n_frames
-    use_plates = options.method != "kinematic" or bool(trial.plates)
-    signals = plate_signals(trial, options.zero) if use_plates else None
-    body = compute_kinematic_com(
+    return compute_kinematic_com(
         trial,
         markerset=options.markerset,
         table=options.table,
@@ -535,6 +532,16 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         segments=options.segments,
         vertical=signals.up.unit if signals is not None and signals.up.detected else None,
     )
+
+
+def estimate_trial(trial: Trial, options: Options) -> Estimate:
+    """Fused CoM of a read trial (see the module docstring for the chain)."""
+    fs = trial.point_rate_hz
+    notes: list[str] = list(trial.notes)
+    n = trial.n_frames
+    use_plates = options.method != "kinematic" or bool(trial.plates)
+    signals = plate_signals(trial, options.zero) if use_plates else None
+    body = kinematic_com(trial, options, signals)
     notes += list(body.notes)
     kin = body.com
     if signals is None:  # kinematics only, and the file has no plates
