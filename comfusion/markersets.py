@@ -36,11 +36,11 @@ import re
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from importlib.resources import files
 from pathlib import Path
 from types import MappingProxyType
 
 from comfusion.errors import ComfusionError
+from comfusion.tables import data_folder
 
 __all__ = [
     "BUILTIN_MARKERSETS",
@@ -351,7 +351,7 @@ def load_markerset(name_or_path: str | Path | MarkerSet) -> MarkerSet:
 
 @functools.cache
 def _packaged_names() -> frozenset[str]:
-    folder = files("comfusion.anthropometry").joinpath(_DIR)
+    folder = data_folder().joinpath(_DIR)
     return frozenset(
         entry.name[: -len(".toml")] for entry in folder.iterdir() if entry.name.endswith(".toml")
     )
@@ -359,7 +359,7 @@ def _packaged_names() -> frozenset[str]:
 
 @functools.cache
 def _packaged(name: str) -> MarkerSet:
-    resource = files("comfusion.anthropometry").joinpath(_DIR, f"{name}.toml")
+    resource = data_folder().joinpath(_DIR, f"{name}.toml")
     markerset = parse_markerset(resource.read_text(encoding="utf-8"), source=f"{name}.toml")
     if markerset.name != name:
         raise ComfusionError(f"packaged marker set {name}.toml declares name {markerset.name!r}")

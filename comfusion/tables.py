@@ -20,6 +20,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from decimal import Decimal, InvalidOperation
 from importlib.resources import files
+from importlib.resources.abc import Traversable
 from types import MappingProxyType
 from typing import Any
 
@@ -32,6 +33,7 @@ __all__ = [
     "TABLE_NAMES",
     "AnthropometricTable",
     "SegmentRow",
+    "data_folder",
     "format_table",
     "load_table",
     "table_as_dict",
@@ -236,6 +238,15 @@ class AnthropometricTable:
         return side == "left"
 
 
+def data_folder() -> Traversable:
+    """The folder of the packaged data (``comfusion.anthropometry`` once installed; the
+    repository's top-level ``anthropometry/`` when comfusion runs from a source checkout)."""
+    try:
+        return files("comfusion.anthropometry")
+    except ModuleNotFoundError:
+        return files("comfusion").joinpath("..", "anthropometry")
+
+
 def _non_negative(value: float | np.ndarray, what: str) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     if np.any(array < 0):  # NaN compares False: missing data passes through
@@ -281,7 +292,7 @@ def _base_segment(segment: str) -> str:
 def _rows_by_sex(name: str) -> dict[str, dict[str, SegmentRow]]:
     file_name = _FILES[name]
     try:
-        text = files("comfusion.anthropometry").joinpath(file_name).read_text(encoding="utf-8")
+        text = data_folder().joinpath(file_name).read_text(encoding="utf-8")
     except (FileNotFoundError, ModuleNotFoundError) as exc:
         raise ComfusionError(f"packaged table {file_name} is missing: {exc}") from None
     return _parse_table_csv(name, text, file_name)

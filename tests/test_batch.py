@@ -202,6 +202,7 @@ def test_interrupted_run_leaves_no_partial_file(tmp_path):
     process = subprocess.Popen(
         [sys.executable, "-m", "comfusion", "run", folder, "-o", f"{out}/", "--jobs", "2"],
         stderr=subprocess.DEVNULL,
+        cwd=tmp_path,
     )
     try:
         process.wait(timeout=2.0)

@@ -60,7 +60,7 @@ def test_mutated_files_never_take_the_batch_down(tmp_path):
     log = tmp_path / "log.jsonl"
     command = [sys.executable, "-m", "comfusion", "run", str(inputs), "-o", f"{out}/"]
     command += ["--jobs", "2", "--quiet", "--log-json", str(log)]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert done.returncode in (0, 1), done.stderr[-2000:]
     assert "Traceback" not in done.stderr
     records = [json.loads(line) for line in log.read_text().splitlines()]

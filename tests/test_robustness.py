@@ -127,7 +127,10 @@ def test_ten_minute_trial_runs_in_memory_bounded_by_the_file_size(tmp_path):
     path = _write(_retime(stride_pair, frames), tmp_path / "ten_minutes.c3d")
     file_mb = path.stat().st_size / 2**20
     done = subprocess.run(
-        [sys.executable, "-c", _MEMORY_CHILD, str(path)], capture_output=True, text=True
+        [sys.executable, "-c", _MEMORY_CHILD, str(path)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,  # the installed package, not a source tree in the working directory
     )
     assert done.returncode == 0, done.stderr[-2000:]
     report = json.loads(done.stdout.strip().splitlines()[-1])
