@@ -35,7 +35,6 @@ class C3DLayout:
     data_start_block: int
     point_rate_hz: float
     file_size: int
-    n_parameter_records: int
 
     @property
     def bytes_per_frame(self) -> int:
@@ -121,7 +120,6 @@ def check_c3d_layout(path: str | Path) -> C3DLayout:
         raise ComfusionError("corrupt C3D header: data section overlaps the parameter section")
     records = list(parameter_records(section, endian, param_offset))
     _check_counts(records, section, endian, param_offset, n_points, analog_per_frame)
-    n_records = len(records)
     return C3DLayout(
         processor=processor,
         n_points=n_points,
@@ -133,7 +131,6 @@ def check_c3d_layout(path: str | Path) -> C3DLayout:
         data_start_block=data_start_block,
         point_rate_hz=rate,
         file_size=size,
-        n_parameter_records=n_records,
     )
 
 

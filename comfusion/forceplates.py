@@ -27,6 +27,7 @@ __all__ = [
     "VerticalAxis",
     "Wrench",
     "combined_cop",
+    "cop_on_loaded_plates",
     "detect_unloaded",
     "plate_axes",
     "plate_wrench",
@@ -303,6 +304,27 @@ def combined_cop(force: np.ndarray, moment: np.ndarray, up: np.ndarray, height: 
         return c0 + np.cross(up, tau0) / (force @ up)[:, None]
 
 
+def cop_on_loaded_plates(
+    force: np.ndarray,
+    moment: np.ndarray,
+    plate_loads: np.ndarray,
+    plate_heights: np.ndarray,
+    up: np.ndarray,
+    cop_threshold_n: float = COP_THRESHOLD_N,
+) -> np.ndarray:
+    """Combined CoP (n, 3) m of a total wrench (force N, moment N·m about the lab origin) on the
+    horizontal plane at the load-weighted height of the loaded plates: ``plate_loads`` (n, P) N
+    along ``up``, ``plate_heights`` (P,) m. NaN where the total vertical load is below
+    ``cop_threshold_n``."""
+    positive = np.clip(plate_loads, 0.0, None)
+    total = positive.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        height = np.where(total > 0, positive @ plate_heights / total, plate_heights.mean())
+        cop = combined_cop(force, moment, up, height)
+        cop[~((force @ up) >= cop_threshold_n)] = np.nan
+    return cop
+
+
 def total_wrench(
     plates: list[PlateWrench] | tuple[PlateWrench, ...],
     rate_hz: float,
@@ -318,13 +340,9 @@ def total_wrench(
         raise ComfusionError("the trial has no force plates")
     force = sum(p.force for p in plates)
     moment = sum(p.moment_at_origin for p in plates)
-    loads = np.stack([np.clip(p.force @ up, 0.0, None) for p in plates], axis=1)  # (n, P)
+    loads = np.stack([p.force @ up for p in plates], axis=1)
     heights = np.array([p.centre @ up for p in plates])
-    total_load = loads.sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        height = np.where(total_load > 0, loads @ heights / total_load, heights.mean())
-    cop = combined_cop(force, moment, up, height)
-    cop[(force @ up) < cop_threshold_n] = np.nan
+    cop = cop_on_loaded_plates(force, moment, loads, heights, up, cop_threshold_n)
     return Wrench(
         force=force,
         moment=moment,

@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from .forceplates import detect_unloaded, plate_wrench, total_wrench, vertical_axis
+from .markersets import markerset_coverage
 from .trial import read_trial
 
 __all__ = ["describe_trial", "format_description"]
@@ -58,15 +59,10 @@ def describe_trial(path: str) -> dict:
         loaded = vertical > 100.0
         if loaded.mean() > 0.95:  # loaded nearly all the time: a standing or treadmill trial
             mass_from_plates = float(np.nanmean(vertical) / 9.80665)
-    try:
-        from .markersets import markerset_coverage
-
-        coverage = [
-            {"name": c.name, "complete": c.complete, "missing": list(c.missing)}
-            for c in markerset_coverage(trial.labels)
-        ]
-    except ImportError:  # the marker-set module is optional at this layer
-        coverage = []
+    coverage = [
+        {"name": c.name, "complete": c.complete, "missing": list(c.missing)}
+        for c in markerset_coverage(trial.labels)
+    ]
     return {
         "file": str(trial.path),
         "manufacturer": trial.manufacturer,

@@ -17,10 +17,9 @@ import numpy as np
 
 from .errors import ComfusionError, DataWarning
 from .forceplates import (
-    COP_THRESHOLD_N,
     PlateWrench,
     VerticalAxis,
-    combined_cop,
+    cop_on_loaded_plates,
     plate_wrench,
     resample_to_points,
     saturated_samples,
@@ -185,13 +184,7 @@ def plate_signals(trial: Trial, zero: str = "auto") -> PlateSignals:
     resampled = resample_to_points(stacked, rate_a, rate_p, n)
     force, moment, loads = resampled[:, :3], resampled[:, 3:6], resampled[:, 6:]
     heights = np.array([w.centre @ up.unit for w in wrenches])
-    positive = np.clip(loads, 0.0, None)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        height = np.where(
-            positive.sum(axis=1) > 0, positive @ heights / positive.sum(axis=1), heights.mean()
-        )
-        cop = combined_cop(force, moment, up.unit, height)
-        cop[~((force @ up.unit) >= COP_THRESHOLD_N)] = np.nan
+    cop = cop_on_loaded_plates(force, moment, loads, heights, up.unit)
     valid = np.all(np.isfinite(force), axis=1) & np.all(np.isfinite(moment), axis=1)
     return PlateSignals(
         force=force,
