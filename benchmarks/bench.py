@@ -1,20 +1,20 @@
 """Benchmarks of comfusion (issue #7 part 1): time as a ratio to the bare ezc3d read, batch
 throughput, peak memory versus trial length and the CLI start-up time.
 
-Every trial is simulated here with ``comfusion.simulate`` (treadmill walking with two plates,
+Every trial is simulated here with ``comfusion.sim.simulate`` (treadmill walking with two plates,
 1 kHz analog, 100 Hz points) into a temporary folder, or into ``--workdir`` where files that
 already exist are reused. In one process, the floor is the bare ``ezc3d.c3d(path)`` read of the
 30 s trial (best of 5); each stage of the pipeline is timed by calling the library functions
 ``comfusion.pipeline.estimate`` calls, in order, best of 5 each:
 
-* read     ``comfusion.trial.read_trial`` (ezc3d plus unit conversion and plate extraction)
+* read     ``comfusion.io.trial.read_trial`` (ezc3d plus unit conversion and plate extraction)
 * plates   ``comfusion.pipeline.plate_signals`` (zeroing, wrench, resampling to the point rate)
-* body     ``comfusion.body.compute_kinematic_com`` (the kinematic CoM)
+* body     ``comfusion.body.model.compute_kinematic_com`` (the kinematic CoM)
 * fusion   the rest of ``estimate_trial``: contact and wrench-complete masks, body mass, force
            offset, the estimator and the hand-over (``estimate_trial`` minus plates and body);
            beside it, what choosing the crossovers per trial adds (``estimate_trial`` with
            ``crossover="auto"`` minus ``"fixed"``) and one complementary filter pass alone
-* write    ``comfusion.export.write_estimate`` (the CSV and its provenance sidecar)
+* write    ``comfusion.results.export.write_estimate`` (the CSV and its provenance sidecar)
 
 Out of process: ``comfusion run`` on the 30 s trial (interpreter start included) against a
 subprocess that only imports ezc3d and reads the file; ``comfusion run`` over N copies of the
@@ -93,8 +93,8 @@ elif mode == "numpy":
     base = peak_mb()
     numpy_read(trial)
 else:
-    import comfusion.body, comfusion.filters, comfusion.kalman
-    from comfusion.export import write_estimate
+    import comfusion.body.model, comfusion.fusion.complementary, comfusion.fusion.kalman
+    from comfusion.results.export import write_estimate
     from comfusion.pipeline import estimate
     base = peak_mb()
     warnings.simplefilter("ignore")
@@ -118,7 +118,7 @@ def numpy_read(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Reference only, not a reader: the data section of an Intel float C3D file read with
     ``numpy.fromfile`` into float64 points (n_frames, n_points, 3) in file units and raw analog
     samples (n_samples, n_channels), unscaled. It shows what the bytes cost without ezc3d."""
-    from comfusion.c3dformat import check_c3d_layout
+    from comfusion.io.layout import check_c3d_layout
 
     layout = check_c3d_layout(path)
     if not layout.float_data or layout.processor != "Intel":
@@ -135,7 +135,7 @@ def numpy_read(path: Path) -> tuple[np.ndarray, np.ndarray]:
 def make_trial(folder: Path, duration_s: float, seed: int = 0) -> Path:
     """Simulate a treadmill walk of ``duration_s`` s with two plates into ``folder`` (reused when
     the file exists); returns the C3D path."""
-    from comfusion.simulate import SimulationConfig, simulate, write_simulation
+    from comfusion.sim.simulate import SimulationConfig, simulate, write_simulation
 
     path = folder / f"walk_{duration_s:g}s_seed{seed}.c3d"
     if path.exists():
@@ -149,10 +149,10 @@ def stage_times(path: Path, out_dir: Path, repeats: int) -> dict[str, float]:
     """Seconds per stage (best of ``repeats``) of one trial, in one process."""
     import ezc3d
 
-    from comfusion.export import write_estimate
-    from comfusion.filters import fuse_zero_phase
+    from comfusion.fusion.complementary import fuse_zero_phase
+    from comfusion.io.trial import read_trial
     from comfusion.pipeline import Options, estimate, estimate_trial, kinematic_com, plate_signals
-    from comfusion.trial import read_trial
+    from comfusion.results.export import write_estimate
 
     options = Options()
     output = out_dir / "stages.com.csv"
@@ -330,8 +330,8 @@ def memory_curve(trials: dict[float, Path], out_dir: Path) -> dict[str, Any]:
 def profile_hotspots(trial: Path, longest: Path, out_dir: Path, top: int = 15) -> dict[str, Any]:
     """cProfile (own time) of one estimate + write of ``trial``; tracemalloc's largest
     allocation sites (peak) of one estimate of ``longest``."""
-    from comfusion.export import write_estimate
     from comfusion.pipeline import estimate
+    from comfusion.results.export import write_estimate
 
     output = out_dir / "profile.com.csv"
     profiler = cProfile.Profile()
@@ -353,9 +353,9 @@ def profile_hotspots(trial: Path, longest: Path, out_dir: Path, top: int = 15) -
 def stage_memory(path: Path) -> dict[str, Any]:
     """tracemalloc per stage of one estimate (Python and numpy allocations; ezc3d's C++ objects
     are invisible to it): the peak above what was live when the stage began, and what stays."""
-    from comfusion.body import compute_kinematic_com
+    from comfusion.body.model import compute_kinematic_com
+    from comfusion.io.trial import read_trial
     from comfusion.pipeline import Options, estimate_trial, plate_signals
-    from comfusion.trial import read_trial
 
     options = Options()
     stages: dict[str, dict[str, float]] = {}

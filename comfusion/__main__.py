@@ -1,6 +1,6 @@
 """``python -m comfusion`` runs the command-line interface."""
 
-from .cli import main
+from .app.cli import main
 
 if __name__ == "__main__":
     main()

@@ -16,7 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ComfusionError, DataWarning
-from .forceplates import (
+from .io.trial import Trial, read_trial
+from .plates.central_axis import (
+    FLIGHT_THRESHOLD_N,
+    central_axis_at_height,
+    contact_mask,
+    feet_off_plates,
+    force_deficit,
+)
+from .plates.forceplates import (
     PlateWrench,
     VerticalAxis,
     cop_on_loaded_plates,
@@ -25,14 +33,6 @@ from .forceplates import (
     saturated_samples,
     vertical_axis,
     zero_plate,
-)
-from .trial import Trial, read_trial
-from .wrench import (
-    FLIGHT_THRESHOLD_N,
-    central_axis_at_height,
-    contact_mask,
-    feet_off_plates,
-    force_deficit,
 )
 
 __all__ = [
@@ -458,7 +458,7 @@ def _fuse(method, options, kin, kin_raw, acc, cp, signals, contact, complete, fs
     Returns (com, components or None, crossovers (3, 2) Hz or None, notes)."""
     if method == "complementary":
         if options.crossover == "auto":
-            from .spectral import fuse_auto
+            from .fusion.spectral import fuse_auto
 
             auto = fuse_auto(
                 kin,
@@ -474,7 +474,7 @@ def _fuse(method, options, kin, kin_raw, acc, cp, signals, contact, complete, fs
             )
             parts = {"kin_part": auto.kin_part, "acc_part": auto.acc_part, "cp_part": auto.cp_part}
             return auto.com, parts, _lab_axes_crossovers(auto, signals.up.unit), list(auto.notes)
-        from .filters import fuse_causal, fuse_zero_phase
+        from .fusion.complementary import fuse_causal, fuse_zero_phase
 
         fuse = fuse_causal if options.mode == "causal" else fuse_zero_phase
         result = fuse(kin, acc, cp, fs, f1=options.f1_hz, f2=options.f2_hz)
@@ -485,7 +485,7 @@ def _fuse(method, options, kin, kin_raw, acc, cp, signals, contact, complete, fs
         }
         fixed = np.tile([options.f1_hz, options.f2_hz], (3, 1))
         return result.com, parts, fixed, []
-    from .kalman import classical_kalman, masuya_kalman
+    from .fusion.kalman import classical_kalman, masuya_kalman
 
     smooth = options.mode == "zero-phase"
     kin = kin_raw  # the Kalman filters bridge gaps themselves
@@ -510,9 +510,9 @@ def _lab_axes_crossovers(auto, up: np.ndarray) -> np.ndarray:
 
 
 def kinematic_com(trial: Trial, options: Options, signals: PlateSignals | None):
-    """The body model's CoM with the run's settings (``comfusion.body.KinematicCoM``); the
+    """The body model's CoM with the run's settings (``comfusion.body.model.KinematicCoM``); the
     vertical detected from the plates orients the upright HAT of lower-body marker sets."""
-    from .body import compute_kinematic_com
+    from .body.model import compute_kinematic_com
 
     return compute_kinematic_com(
         trial,

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from comfusion.errors import ComfusionError, DataWarning
+from comfusion.fusion.spectral import fuse_auto
 from comfusion.pipeline import (
     GRAVITY,
     Options,
@@ -37,8 +38,7 @@ from comfusion.pipeline import (
     _second_difference,
     estimate,
 )
-from comfusion.spectral import fuse_auto
-from comfusion.validate import (
+from comfusion.study.validate import (
     SCENARIOS,
     dynamic_consistency,
     mid_flight_acceleration_error,
@@ -120,7 +120,7 @@ def _quiet_estimate(path: Path, options: Options):
 
 def run_sim_case(scenario: str, seed: int, duration: float, folder: str) -> dict:
     """Errors (n, 3) m of every variant on one simulated trial, flight errors, decisions."""
-    from comfusion.simulate import SimulationConfig, simulate, write_simulation
+    from comfusion.sim.simulate import SimulationConfig, simulate, write_simulation
 
     path = Path(folder) / f"{scenario}_seed{seed}.c3d"
     write_simulation(

@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from comfusion.body import compute_kinematic_com
+from comfusion.body.model import compute_kinematic_com
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.forceplates import plate_wrench, resample_to_points, total_wrench
-from comfusion.trial import read_trial
+from comfusion.io.trial import read_trial
+from comfusion.plates.forceplates import plate_wrench, resample_to_points, total_wrench
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 AXES = "xyz"

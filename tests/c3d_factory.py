@@ -69,7 +69,7 @@ def patch_parameter(path: Path, group: str, name: str, values: list[float]) -> N
     """Overwrite the values of an existing numeric parameter in place (same type and count)."""
     import struct
 
-    from comfusion.c3dformat import parameter_records
+    from comfusion.io.layout import parameter_records
 
     data = bytearray(Path(path).read_bytes())
     start = (data[0] - 1) * 512

@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from comfusion.c3dformat import parameter_records
+from comfusion.io.layout import parameter_records
 
 
 def _section(data: bytes) -> tuple[int, bytes]:

@@ -17,12 +17,12 @@ import pytest
 from click.testing import CliRunner
 from sim_trials import simulated
 
-from comfusion.batch import Task, expand_inputs, plan_tasks, run_tasks
-from comfusion.cli import main
+from comfusion.app.batch import Task, expand_inputs, plan_tasks, run_tasks
+from comfusion.app.cli import main
 from comfusion.errors import ComfusionError
-from comfusion.export import CSV_COLUMNS
+from comfusion.io.trial import read_trial
 from comfusion.pipeline import Options
-from comfusion.trial import read_trial
+from comfusion.results.export import CSV_COLUMNS
 
 
 def cli(*args):
@@ -158,7 +158,7 @@ def test_c3d_output_is_readable_by_viewers_and_by_us(tmp_path):
 
 def crash_on_corrupt(task: Task):
     """A worker that dies like a segfaulting C library on one trial."""
-    from comfusion.batch import process_task
+    from comfusion.app.batch import process_task
 
     if task.trial.name == "walk.c3d":
         os.abort()
@@ -246,7 +246,7 @@ def hang_on_walk(task: Task):
     """A worker that never finishes one trial (a C library looping on a corrupt file)."""
     import time as _time
 
-    from comfusion.batch import process_task
+    from comfusion.app.batch import process_task
 
     if task.trial.name == "walk.c3d":
         _time.sleep(3600)
@@ -254,7 +254,7 @@ def hang_on_walk(task: Task):
 
 
 def test_a_trial_that_hangs_is_stopped_and_the_others_go_on(session, tmp_path, monkeypatch):
-    import comfusion.batch as batch
+    import comfusion.app.batch as batch
 
     monkeypatch.setattr(batch, "TASK_TIMEOUT_BASE_S", 8.0)
     monkeypatch.setattr(batch, "TASK_TIMEOUT_PER_MB_S", 0.0)

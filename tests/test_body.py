@@ -1,4 +1,4 @@
-"""Tests for comfusion.body: each joint-centre rule on exact geometry, a synthetic body built by
+"""Tests for the body model: each joint-centre rule on exact geometry, a synthetic body built by
 running the rules backwards, exact segment and whole-body CoMs for both tables, invariances,
 gap rules, missing-data errors, and real trials from /work/shared/data."""
 
@@ -16,7 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from comfusion.body import (
+from comfusion.body.markersets import load_markerset
+from comfusion.body.model import (
     DEFAULT_MARKER_DIAMETER_M,
     chord_joint_centre,
     compute_kinematic_com,
@@ -30,10 +31,9 @@ from comfusion.body import (
     segment_mass_fractions,
     whole_body_com,
 )
+from comfusion.body.tables import load_table
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.markersets import load_markerset
-from comfusion.tables import load_table
-from comfusion.trial import SubjectInfo, Trial, read_trial
+from comfusion.io.trial import SubjectInfo, Trial, read_trial
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 R = 0.007  # marker radius of the synthetic subject (14 mm markers)
@@ -58,7 +58,7 @@ MEASUREMENTS = {
 
 
 # ------------------------------------------------------------------------------------------
-# geometry helpers (independent of comfusion.body)
+# geometry helpers (independent of comfusion.body.model)
 
 
 def unit(v):
@@ -92,11 +92,11 @@ def mid(a, b):
 
 
 def build_body(pose: float = 0.0) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """Markers placed so that every rule of comfusion.body recovers the chosen centres exactly.
+    """Markers placed so that every body-model rule recovers the chosen centres exactly.
 
     ``pose`` (about -1..1) bends the joints so that frames differ. Returns (markers, centres),
     each (3,) m. Centres defined by regressions (HJC, LJC, CJC, WJC) are computed here from the
-    published formulas, independently of comfusion.body.
+    published formulas, independently of comfusion.body.model.
     """
     m, c = {}, {}
     # Pelvis with a 12 degree anterior tilt and a little rotation.
@@ -903,7 +903,7 @@ def test_kin_against_vicons_centre_of_mass(table):
 
 @pytest.mark.shared
 def test_static_kin_sits_over_the_mean_centre_of_pressure():
-    from comfusion.forceplates import plate_wrench
+    from comfusion.plates.forceplates import plate_wrench
 
     trial = real("bzoo_HC030A01_static.c3d")
     cop = np.nanmean(plate_wrench(trial.plates[0]).cop, axis=0)

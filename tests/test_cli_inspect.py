@@ -12,7 +12,7 @@ from c3d_factory import write_c3d
 from click.testing import CliRunner
 from conftest import shared_file
 
-from comfusion.cli import main
+from comfusion.app.cli import main
 
 JSON_KEYS = {
     "point_rate_hz",
@@ -123,7 +123,7 @@ def test_tables_command_prints_citation_and_json():
 
 def test_help_is_fast_and_imports_nothing_heavy():
     code = (
-        "import sys, time; t = time.perf_counter(); from comfusion.cli import main; "
+        "import sys, time; t = time.perf_counter(); from comfusion.app.cli import main; "
         "heavy = [m for m in ('numpy', 'scipy', 'ezc3d', 'pandas', 'h5py') if m in sys.modules]; "
         "print(heavy)"
     )

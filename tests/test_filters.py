@@ -1,4 +1,4 @@
-"""Tests of comfusion.filters: design identities, unit gain, bands, ends, streaming."""
+"""Tests of comfusion.fusion.complementary: design identities, unit gain, bands, ends, streaming."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy import signal
 
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.filters import (
+from comfusion.fusion.complementary import (
     ComplementaryDesign,
     ComplementaryFilter,
     InitialCondition,

@@ -14,7 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from comfusion.errors import ComfusionError
-from comfusion.forceplates import (
+from comfusion.io.trial import read_trial
+from comfusion.plates.forceplates import (
     combined_cop,
     detect_unloaded,
     plate_axes,
@@ -24,7 +25,6 @@ from comfusion.forceplates import (
     vertical_axis,
     zero_plate,
 )
-from comfusion.trial import read_trial
 
 # An AMTI-like plate 464 x 508 mm, corners in the Vicon order (plate z axis points down).
 FLAT_CORNERS_MM = np.array([[464.0, 0, 0], [0, 0, 0], [0, 508.0, 0], [464.0, 508.0, 0]])
@@ -196,7 +196,7 @@ def test_cop_is_nan_below_threshold_and_free_moment_too(tmp_path):
 
 
 def make_plate(signals, plate_type=2, origin=(0.0, 0.0, -0.04)):
-    from comfusion.trial import ForcePlate
+    from comfusion.io.trial import ForcePlate
 
     return ForcePlate(
         index=1,
@@ -292,7 +292,7 @@ def test_total_wrench_sums_plates_at_the_origin_and_combines_the_cop():
     up = np.array([0.0, 0, 1])
     left = make_plate(np.tile([0, 0, -400.0, 0, 0, 0], (10, 1)))
     wl = plate_wrench(left)
-    from comfusion.trial import ForcePlate
+    from comfusion.io.trial import ForcePlate
 
     shifted = ForcePlate(
         index=2,

@@ -1,4 +1,5 @@
-"""Tests of comfusion.kalman: both Kalman estimators, their noise estimation and the metrics."""
+"""Tests of comfusion.fusion.kalman: both Kalman estimators, their noise estimation and the
+metrics."""
 
 from __future__ import annotations
 
@@ -12,8 +13,8 @@ from hypothesis.extra.numpy import arrays
 from scipy import signal
 
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.filters import ComplementaryDesign
-from comfusion.kalman import (
+from comfusion.fusion.complementary import ComplementaryDesign
+from comfusion.fusion.kalman import (
     KalmanNoise,
     classical_kalman,
     estimate_noise,

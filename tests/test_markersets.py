@@ -1,4 +1,5 @@
-"""Tests for comfusion.markersets: packaged TOML sets, label matching, coverage and detection."""
+"""Tests for comfusion.body.markersets: packaged TOML sets, label matching, coverage and
+detection."""
 
 from __future__ import annotations
 
@@ -10,8 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from comfusion.errors import ComfusionError
-from comfusion.markersets import (
+from comfusion.body.markersets import (
     BUILTIN_MARKERSETS,
     LANDMARKS,
     MarkerSet,
@@ -21,6 +21,7 @@ from comfusion.markersets import (
     markerset_coverage,
     parse_markerset,
 )
+from comfusion.errors import ComfusionError
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
@@ -202,7 +203,7 @@ def test_real_trials_are_served_by_the_expected_sets():
     if not DATA.is_dir():
         pytest.skip(f"shared data not available at {DATA}")
     from comfusion.errors import DataWarning
-    from comfusion.trial import read_trial
+    from comfusion.io.trial import read_trial
 
     def labels(name):
         with warnings.catch_warnings():

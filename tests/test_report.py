@@ -17,14 +17,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from comfusion.errors import ComfusionError, DataWarning
-from comfusion.report import (
+from comfusion.app.report import (
     ReportSummary,
     TrialResult,
     build_report,
     load_results,
     summarize_trial,
 )
+from comfusion.errors import ComfusionError, DataWarning
 
 # The contract's header, spelled out here so that the test checks the contract, not the code.
 CONTRACT = [

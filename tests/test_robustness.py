@@ -1,7 +1,7 @@
 """Numerical robustness (issue #7 part 4): a ten-minute trial in bounded memory, analog and point
 rates that are not whole multiples, plates that saturate, and a trial that starts in flight.
 
-Trials come from ``comfusion.simulate``; long and cut trials are derived from a short simulation
+Trials come from ``comfusion.sim.simulate``; long and cut trials are derived from a short simulation
 by tiling or slicing every time series of the ``Simulation`` (treadmill walking with the stride
 period dividing the simulated duration is periodic, so the tiled trial has no seams).
 """
@@ -22,10 +22,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from comfusion.errors import ComfusionError
-from comfusion.forceplates import resample_to_points, saturated_samples
+from comfusion.io.trial import read_trial
 from comfusion.pipeline import GRAVITY, Options, estimate
-from comfusion.simulate import Simulation, SimulationConfig, simulate, write_simulation
-from comfusion.trial import read_trial
+from comfusion.plates.forceplates import resample_to_points, saturated_samples
+from comfusion.sim.simulate import Simulation, SimulationConfig, simulate, write_simulation
 
 # ----------------------------------------------------------------------------------------------
 # Deriving trials from a simulation
@@ -102,7 +102,7 @@ def peak_mb():
     return None
 
 import numpy as np, scipy.interpolate, scipy.signal, ezc3d
-import comfusion.body, comfusion.filters
+import comfusion.body.model, comfusion.fusion.complementary
 from comfusion.pipeline import estimate
 base = peak_mb()
 warnings.simplefilter("ignore")

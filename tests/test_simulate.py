@@ -1,4 +1,5 @@
-"""Tests for comfusion.simulate and comfusion._c3dwrite: the synthetic body, the physics of the
+"""Tests for comfusion.sim.simulate and comfusion.sim.c3dwrite: the synthetic body, the physics of
+the
 truth (eq. 3-6), the wrench split over feet and plates, the files and their round trip through
 the project's reader and through ezc3d."""
 
@@ -16,10 +17,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from comfusion import simulate as sim_module
+from comfusion.body.tables import load_table
 from comfusion.errors import ComfusionError
-from comfusion.forceplates import plate_wrench, total_wrench
-from comfusion.simulate import (
+from comfusion.io.trial import read_trial
+from comfusion.plates.forceplates import plate_wrench, total_wrench
+from comfusion.sim import simulate as sim_module
+from comfusion.sim.simulate import (
     GRAVITY,
     MARKERS,
     SEGMENTS,
@@ -27,8 +30,6 @@ from comfusion.simulate import (
     simulate,
     write_simulation,
 )
-from comfusion.tables import load_table
-from comfusion.trial import read_trial
 
 UP = np.array([0.0, 0.0, 1.0])
 QUIET = {  # no measurement error of any kind: geometry tests

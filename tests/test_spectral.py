@@ -1,4 +1,5 @@
-"""Tests of comfusion.spectral: error spectra, weights, crossovers, auto fusion, vertical bias."""
+"""Tests of comfusion.fusion.spectral: error spectra, weights, crossovers, auto fusion, vertical
+bias."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from hypothesis import strategies as st
 from scipy import signal
 
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.spectral import (
+from comfusion.fusion.spectral import (
     GRAVITY,
     ErrorSpectra,
     FusionWeights,
@@ -140,7 +141,7 @@ def test_omega2_is_minus_the_second_difference_response():
 
 
 def test_end_slopes_cubic_matches_the_end_slopes():
-    from comfusion.spectral import _end_slopes
+    from comfusion.fusion.spectral import _end_slopes
 
     t = np.arange(1000) / FS
     x = np.stack([0.3 * t, 0.01 * (t - 4.0) ** 2], axis=1)
@@ -155,7 +156,7 @@ def test_end_slopes_cubic_matches_the_end_slopes():
 
 
 def test_settle_ends_keeps_the_inside_and_levels_the_edges():
-    from comfusion.spectral import _settle_ends
+    from comfusion.fusion.spectral import _settle_ends
 
     rng = np.random.default_rng(4)
     x = 0.01 + 0.002 * rng.standard_normal((2000, 2))
@@ -207,7 +208,7 @@ def spectra60(trial60):
 def realised_band_spectra(error: np.ndarray, spectra: ErrorSpectra) -> np.ndarray:
     """The PSD (m, 3) of an actual error signal, estimated like the errors (Welch, 20 s Hann
     segments) and averaged over the same bands."""
-    from comfusion.spectral import _bands, _pool
+    from comfusion.fusion.spectral import _bands, _pool
 
     nper = round(20.0 * FS)
     freqs, psd = signal.welch(error, FS, nperseg=nper, axis=0)
@@ -368,7 +369,7 @@ def test_true_com_passes(strategy):
     D² c; for the paper filter with the analytic c'' within its discretisation bound
     (ComplementaryDesign.discretisation_error, zero-phase) away from the ends. The spectra of
     error-free signals are degenerate (floors only): the choice must still be sane."""
-    from comfusion.filters import ComplementaryDesign
+    from comfusion.fusion.complementary import ComplementaryDesign
 
     c, cdd = walking_com(FS, 12.0)
     if strategy == "optimal":
@@ -459,7 +460,7 @@ def test_outside_usable_frames_is_kin_and_short_data_takes_the_prior(trial60):
 
 
 def test_fixed_strategy_is_the_paper_filter(trial60):
-    from comfusion.filters import fuse_zero_phase
+    from comfusion.fusion.complementary import fuse_zero_phase
 
     _, kin, acc, cp, _ = trial60
     result = fuse_auto(kin, acc, cp, FS, strategy="fixed", f1=3.0, f2=0.3)
@@ -469,7 +470,7 @@ def test_fixed_strategy_is_the_paper_filter(trial60):
 
 
 def test_causal_mode_runs_the_causal_filter(trial60):
-    from comfusion.filters import fuse_causal
+    from comfusion.fusion.complementary import fuse_causal
 
     _, kin, acc, cp, _ = trial60
     result = fuse_auto(kin, acc, cp, FS, mode="causal")
@@ -554,7 +555,7 @@ def test_real_walk_is_more_dynamically_consistent_with_auto():
         pytest.skip("../shared/data is absent (real trials from other labs)")
     from comfusion.pipeline import Options, _fill_nan, _handover_weight, estimate
     from comfusion.pipeline import _second_difference as second
-    from comfusion.validate import dynamic_consistency
+    from comfusion.study.validate import dynamic_consistency
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DataWarning)

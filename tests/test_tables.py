@@ -1,4 +1,5 @@
-"""Tests for comfusion.tables: packaged values against the reference transcription, and the laws
+"""Tests for comfusion.body.tables: packaged values against the reference transcription, and the
+laws
 the tables and their tensors must obey."""
 
 from __future__ import annotations
@@ -14,8 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from comfusion.errors import ComfusionError
-from comfusion.tables import (
+from comfusion.body.tables import (
     SEXES,
     TABLE_NAMES,
     AnthropometricTable,
@@ -25,6 +25,7 @@ from comfusion.tables import (
     load_table,
     table_as_dict,
 )
+from comfusion.errors import ComfusionError
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
 ALL_TABLES = [(name, sex) for name in TABLE_NAMES for sex in SEXES]

@@ -26,7 +26,7 @@ harmonics is of the order of ``sqrt(S_k S_p)`` (coherence 1 in a single trial), 
 
 Fusion strategies (:func:`fuse_auto`):
 
-- ``paper``: the paper's zero-phase weights (:class:`comfusion.filters.ComplementaryDesign`)
+- ``paper``: the paper's zero-phase weights (:class:`.complementary.ComplementaryDesign`)
   with per-axis crossovers f1, f2 that minimise the estimated error variance
   ``∫ W_k² S_k + W_p² S_p + W_A² S_A df`` (:func:`choose_crossovers`), searched only where the
   spectra are resolved;
@@ -45,7 +45,7 @@ Fusion strategies (:func:`fuse_auto`):
 ``paper`` and ``optimal`` are applied per usable run by :func:`fuse_with_weights` (mirror
 extension and DCT-I, with the acceleration's drift slope and cp's gait-band error settled at the
 ends); ``prior`` and ``fixed``, and every strategy in causal mode, by the paper's own filters
-(:func:`comfusion.filters.fuse_zero_phase`, ``fuse_causal``) over the whole signals. ``auto``
+(:func:`.complementary.fuse_zero_phase`, ``fuse_causal``) over the whole signals. ``auto``
 is ``paper`` with enough data, ``prior`` otherwise. Frames outside the usable runs get kin (the
 pipeline hands over to kin there anyway).
 
@@ -63,8 +63,8 @@ import numpy as np
 from scipy import fft as sfft
 from scipy import signal
 
-from .errors import ComfusionError
-from .filters import ComplementaryDesign, fuse_causal, fuse_zero_phase
+from ..errors import ComfusionError
+from .complementary import ComplementaryDesign, fuse_causal, fuse_zero_phase
 
 __all__ = [
     "AutoFusionResult",

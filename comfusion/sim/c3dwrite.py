@@ -1,6 +1,6 @@
 """Writing a simulated trial: ``OUT.c3d`` (with ezc3d), ``OUT.truth.csv`` and ``OUT.truth.json``.
 
-Physics lives in ``comfusion.simulate``; this module only converts to what the files hold, as a
+Physics lives in ``comfusion.sim.simulate``; this module only converts to what the files hold, as a
 Vicon Nexus export holds it: POINT in mm (float storage, residual -1 and zeros in gaps), plate
 channels in N and N·mm (type 2) or volts (type 4 with FORCE_PLATFORM:CAL_MATRIX), PROCESSING
 subject measurements in mm and kg, EVENT foot strikes and foot offs. Every file is written
@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import ComfusionError
+from ..errors import ComfusionError
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import Simulation
@@ -189,7 +189,7 @@ def write_c3d(sim: Simulation, path: str | Path) -> Path:
     for name, value in sim.processing.items():
         vicon = value if name == "Bodymass" or name.endswith("Rotation") else value * 1000.0
         _parameter(c3d, "PROCESSING", name, [vicon], _FLOAT)
-    from . import __version__
+    from .. import __version__
 
     _parameter(c3d, "MANUFACTURER", "COMPANY", ["comfusion"], _CHAR)
     _parameter(c3d, "MANUFACTURER", "SOFTWARE", ["comfusion simulate"], _CHAR)
@@ -271,7 +271,7 @@ def _plain(value: Any) -> Any:
 
 def write_truth_json(sim: Simulation, path: str | Path, c3d_name: str, csv_name: str) -> Path:
     """The settings (seed included), the true body, plates, events and checks, as JSON."""
-    from . import __version__
+    from .. import __version__
     from .simulate import GRAVITY
 
     path = Path(path)

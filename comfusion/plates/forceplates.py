@@ -18,8 +18,8 @@ from fractions import Fraction
 
 import numpy as np
 
-from .errors import ComfusionError
-from .trial import ForcePlate
+from ..errors import ComfusionError
+from ..io.trial import ForcePlate
 
 __all__ = [
     "COP_THRESHOLD_N",

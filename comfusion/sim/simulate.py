@@ -6,7 +6,7 @@ centre of mass (CoM) and angular momentum about it are known at every analog sam
 wrench of the Newton-Euler equations (Carpentier et al. 2015, eq. 3-6), that wrench distributed
 over the feet and the force plates under them, and Plug-in Gait markers with noise, soft-tissue
 artefact and gaps. ``write_simulation(sim, out)`` writes ``OUT.c3d``, ``OUT.truth.csv`` and
-``OUT.truth.json`` (see ``comfusion._c3dwrite``).
+``OUT.truth.json`` (see ``comfusion.sim.c3dwrite``).
 
 Frames and units. Everything is SI in the lab frame: x forward (the direction of progression), y
 to the left, z up, the floor (belt, walkway and plate surfaces) at z = 0, gravity (0, 0, -g).
@@ -56,8 +56,8 @@ from typing import Any
 import numpy as np
 from scipy import interpolate, signal
 
-from .errors import ComfusionError
-from .tables import load_table
+from ..body.tables import load_table
+from ..errors import ComfusionError
 
 __all__ = [
     "GRAVITY",
@@ -2918,7 +2918,7 @@ def write_simulation(sim: Simulation, out_path: str | Path) -> list[Path]:
     """Write ``OUT.c3d``, ``OUT.truth.csv`` and ``OUT.truth.json`` for ``out_path`` (``OUT`` or
     ``OUT.c3d``); returns the three paths. Files are replaced atomically; the same simulation
     always gives the same bytes. Raises ComfusionError when a file cannot be written."""
-    from ._c3dwrite import output_paths, write_c3d, write_truth_csv, write_truth_json
+    from .c3dwrite import output_paths, write_c3d, write_truth_csv, write_truth_json
 
     c3d_path, csv_path, json_path = output_paths(out_path)
     try:

@@ -39,7 +39,7 @@ from typing import Literal
 import numpy as np
 from scipy import signal
 
-from .errors import ComfusionError, DataWarning
+from ..errors import ComfusionError, DataWarning
 
 __all__ = [
     "ComplementaryDesign",

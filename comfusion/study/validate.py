@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .kalman import mame, rmse
+from ..fusion.kalman import mame, rmse
 
 __all__ = [
     "BANDS",
@@ -244,9 +244,9 @@ def run_case(
     import warnings
     from pathlib import Path
 
-    from .errors import DataWarning
-    from .pipeline import GRAVITY, Options, estimate
-    from .simulate import SimulationConfig, simulate, write_simulation
+    from ..errors import DataWarning
+    from ..pipeline import GRAVITY, Options, estimate
+    from ..sim.simulate import SimulationConfig, simulate, write_simulation
 
     path = Path(workdir) / f"{scenario}_seed{seed}.c3d"
     config = SimulationConfig(scenario=scenario, seed=seed, duration_s=duration_s)

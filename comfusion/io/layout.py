@@ -13,7 +13,7 @@ import struct
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import ComfusionError
+from ..errors import ComfusionError
 
 __all__ = ["C3DLayout", "ParameterRecord", "check_c3d_layout", "parameter_records"]
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .pipeline import Estimate
+from ..pipeline import Estimate
 
 __all__ = [
     "CSV_COLUMNS",
@@ -157,7 +157,7 @@ def file_sha256(path: str | Path) -> str:
 
 def provenance(estimate: Estimate, fingerprint: str | None = None) -> dict:
     """How a result was made: settings, mass and its source, the source file and its SHA-256."""
-    from . import __version__
+    from .. import __version__
 
     options = estimate.options
     return {

@@ -2,7 +2,7 @@
 
 Data flow (each stage a plain function over arrays, vectorised over frames; SI units, lab frame):
 
-1. markers -> landmarks: the marker set (:mod:`comfusion.markersets`) names the labels; short gaps
+1. markers -> landmarks: the marker set (:mod:`.markersets`) names the labels; short gaps
    are filled by PCHIP interpolation (:func:`fill_gaps`), long ones stay NaN.
 2. landmarks -> joint centres: hip by Harrington et al. 2007 (default) or Davis et al. 1991, lumbar
    (LJC) by Dumas & Wojtusch 2018, cervical (CJC) by Dumas et al. 2007, knee/ankle by the Plug-in
@@ -54,9 +54,9 @@ from types import MappingProxyType
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from comfusion.body.markersets import MarkerSet, detect_markerset, label_candidates, load_markerset
+from comfusion.body.tables import AnthropometricTable, load_table
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.markersets import MarkerSet, detect_markerset, label_candidates, load_markerset
-from comfusion.tables import AnthropometricTable, load_table
 
 __all__ = [
     "DEFAULT_MARKER_DIAMETER_M",
@@ -1006,7 +1006,7 @@ def compute_kinematic_com(
     segments: bool = False,
     vertical: np.ndarray | None = None,
 ) -> KinematicCoM:
-    """Geometric whole-body CoM of a :class:`comfusion.trial.Trial`, frame by frame.
+    """Geometric whole-body CoM of a :class:`comfusion.io.trial.Trial`, frame by frame.
 
     ``markerset``: a built-in name, a TOML path or a MarkerSet; None detects the most complete
     built-in set. ``table`` "dumas" (Dumas et al. 2007 with its corrigendum) or "deleva" (de Leva

@@ -35,8 +35,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.filters import fuse_zero_phase
-from comfusion.wrench import central_axis_at_height
+from comfusion.fusion.complementary import fuse_zero_phase
+from comfusion.plates.central_axis import central_axis_at_height
 
 __all__ = [
     "KalmanNoise",

@@ -39,8 +39,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
+from comfusion.body.tables import data_folder
 from comfusion.errors import ComfusionError
-from comfusion.tables import data_folder
 
 __all__ = [
     "BUILTIN_MARKERSETS",
@@ -370,7 +370,7 @@ def markerset_coverage(labels: Iterable[str]) -> list[Coverage]:
     """How far ``labels`` (e.g. ``trial.labels``) serve each built-in set, in BUILTIN order.
 
     Only the presence of labels is checked here; markers that are present but never seen are
-    reported by :func:`comfusion.body.compute_kinematic_com`.
+    reported by :func:`comfusion.body.model.compute_kinematic_com`.
     """
     labels = tuple(labels)
     result = []
@@ -397,5 +397,5 @@ def detect_markerset(labels: Iterable[str]) -> MarkerSet:
     raise ComfusionError(
         f"no built-in marker set matches the trial's labels; the closest, {closest.name!r}, "
         f"lacks {shown}{more}; write a marker-set .toml file for these labels "
-        "(see comfusion.markersets) and pass it as the marker set"
+        "(see comfusion.body.markersets) and pass it as the marker set"
     )

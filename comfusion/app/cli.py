@@ -14,7 +14,7 @@ import warnings
 
 import click
 
-from .errors import ComfusionError, DataWarning
+from ..errors import ComfusionError, DataWarning
 
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None) -> None:
@@ -87,7 +87,7 @@ def inspect(trial: str, as_json: bool) -> None:
 @_handles_errors
 def tables(name: str, sex: str, as_json: bool) -> None:
     """Print an anthropometric table (Dumas 2007 or de Leva 1996) with its citation."""
-    from .tables import format_table, load_table, table_as_dict
+    from ..body.tables import format_table, load_table, table_as_dict
 
     table = load_table(name, sex)
     if as_json:
@@ -188,7 +188,7 @@ def _simulate_params() -> list[click.Option]:
     import dataclasses
     import typing
 
-    from .simulate import SimulationConfig
+    from ..sim.simulate import SimulationConfig
 
     hints = typing.get_type_hints(SimulationConfig)
     params = []
@@ -242,7 +242,7 @@ def simulate(output, **settings) -> None:
     Scenarios: treadmill-walk, treadmill-run, overground-walk, standing. The same --seed gives
     byte-identical files; unset options take the scenario's defaults.
     """
-    from .simulate import SimulationConfig, simulate, write_simulation
+    from ..sim.simulate import SimulationConfig, simulate, write_simulation
 
     config = SimulationConfig(**{k: v for k, v in settings.items() if v is not None})
     written = write_simulation(simulate(config), output)
@@ -280,7 +280,13 @@ def validate(scenarios, seeds, duration, methods, jobs, json_path, keep) -> None
     import os
     from pathlib import Path
 
-    from .validate import SCENARIOS, VARIANTS, format_validation, run_validation, scores_as_dict
+    from ..study.validate import (
+        SCENARIOS,
+        VARIANTS,
+        format_validation,
+        run_validation,
+        scores_as_dict,
+    )
 
     chosen = VARIANTS
     if methods:

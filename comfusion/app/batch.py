@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import ComfusionError
+from ..errors import ComfusionError
 
 __all__ = [
     "FORMATS",
@@ -76,7 +76,7 @@ class TaskResult:
 def settings_fingerprint(options) -> str:
     """Short hash of the settings and the comfusion version: reruns with the same fingerprint
     and an output newer than the trial are skipped."""
-    from . import __version__
+    from .. import __version__
 
     payload = json.dumps(
         {"version": __version__, **dataclasses.asdict(options)}, sort_keys=True, default=str
@@ -205,12 +205,12 @@ def process_task(task: Task) -> TaskResult:
     """Estimate one trial and write its output; never raises for a bad trial."""
     import warnings
 
-    from .errors import DataWarning
+    from ..errors import DataWarning
 
     start = time.perf_counter()
     try:
-        from .export import csv_text, write_estimate
-        from .pipeline import estimate
+        from ..pipeline import estimate
+        from ..results.export import csv_text, write_estimate
 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", DataWarning)

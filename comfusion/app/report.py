@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ComfusionError, DataWarning
-from .export import CSV_COLUMNS, atomic_path
+from ..errors import ComfusionError, DataWarning
+from ..results.export import CSV_COLUMNS, atomic_path
 
 __all__ = [
     "ReportSummary",
@@ -952,7 +952,7 @@ def build_report(
         section, count = _trial_section(index, trial, summary)
         sections.append(section)
         n_figures += count
-    from . import __version__
+    from .. import __version__
 
     heading = title or (
         f"comfusion report: {trials[0].label}"

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .c3dformat import check_c3d_layout
-from .errors import ComfusionError, DataWarning
+from ..errors import ComfusionError, DataWarning
+from .layout import check_c3d_layout
 
 __all__ = [
     "SUPPORTED_PLATE_TYPES",

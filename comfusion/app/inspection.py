@@ -9,9 +9,9 @@ import math
 
 import numpy as np
 
-from .forceplates import detect_unloaded, plate_wrench, total_wrench, vertical_axis
-from .markersets import markerset_coverage
-from .trial import read_trial
+from ..body.markersets import markerset_coverage
+from ..io.trial import read_trial
+from ..plates.forceplates import detect_unloaded, plate_wrench, total_wrench, vertical_axis
 
 __all__ = ["describe_trial", "format_description"]
 

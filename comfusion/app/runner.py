@@ -12,14 +12,14 @@ import sys
 
 import click
 
+from ..errors import ComfusionError
 from .batch import TaskResult, expand_inputs, is_up_to_date, plan_tasks, run_tasks
-from .errors import ComfusionError
 
 __all__ = ["run_command"]
 
 
 def _options(settings: dict):
-    from .pipeline import Options
+    from ..pipeline import Options
 
     return Options(
         method=settings["method"],
@@ -110,7 +110,7 @@ def run_command(inputs, output, fmt, **settings) -> int:
             run_tasks(to_run, jobs, on_result, settings["dask_address"])
     finally:
         if study is not None and study_estimates:
-            from .export import write_hdf5
+            from ..results.export import write_hdf5
 
             write_hdf5(study_estimates, study, fresh=settings["overwrite"])
         if log:

@@ -1,0 +1,1 @@
+"""The application layer: command line, run orchestration, batches, inspect and report."""

@@ -1,0 +1,1 @@
+"""Fusion: the complementary filter, data-driven crossovers from error spectra, Kalman filters."""

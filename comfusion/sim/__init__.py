@@ -1,0 +1,3 @@
+"""Synthetic trials with ground truth: configuration, true body, motion designs, plates,
+markers, files.
+"""

@@ -1,0 +1,1 @@
+"""Metrics against ground truth and the validation harness that compares the estimators."""
