@@ -150,7 +150,7 @@ def stage_times(path: Path, out_dir: Path, repeats: int) -> dict[str, float]:
     import ezc3d
 
     from comfusion.fusion.complementary import fuse_zero_phase
-    from comfusion.io.trial import read_trial
+    from comfusion.io import read_trial
     from comfusion.pipeline import Options, estimate, estimate_trial, kinematic_com, plate_signals
     from comfusion.results.export import write_estimate
 
@@ -354,7 +354,7 @@ def stage_memory(path: Path) -> dict[str, Any]:
     """tracemalloc per stage of one estimate (Python and numpy allocations; ezc3d's C++ objects
     are invisible to it): the peak above what was live when the stage began, and what stays."""
     from comfusion.body.model import compute_kinematic_com
-    from comfusion.io.trial import read_trial
+    from comfusion.io import read_trial
     from comfusion.pipeline import Options, estimate_trial, plate_signals
 
     options = Options()

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ComfusionError, DataWarning
-from .io.trial import Trial, read_trial
+from .io import Trial, read_trial
 from .plates.central_axis import (
     FLIGHT_THRESHOLD_N,
     central_axis_at_height,

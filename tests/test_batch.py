@@ -20,7 +20,7 @@ from sim_trials import simulated
 from comfusion.app.batch import Task, expand_inputs, plan_tasks, run_tasks
 from comfusion.app.cli import main
 from comfusion.errors import ComfusionError
-from comfusion.io.trial import read_trial
+from comfusion.io import read_trial
 from comfusion.pipeline import Options
 from comfusion.results.export import CSV_COLUMNS
 

@@ -33,7 +33,7 @@ from comfusion.body.model import (
 )
 from comfusion.body.tables import load_table
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.io.trial import SubjectInfo, Trial, read_trial
+from comfusion.io import SubjectInfo, Trial, read_trial
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 R = 0.007  # marker radius of the synthetic subject (14 mm markers)

@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from comfusion.errors import ComfusionError
-from comfusion.io.trial import read_trial
+from comfusion.io import read_trial
 from comfusion.plates.forceplates import (
     combined_cop,
     detect_unloaded,

@@ -203,7 +203,7 @@ def test_real_trials_are_served_by_the_expected_sets():
     if not DATA.is_dir():
         pytest.skip(f"shared data not available at {DATA}")
     from comfusion.errors import DataWarning
-    from comfusion.io.trial import read_trial
+    from comfusion.io import read_trial
 
     def labels(name):
         with warnings.catch_warnings():

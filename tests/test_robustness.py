@@ -22,7 +22,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from comfusion.errors import ComfusionError
-from comfusion.io.trial import read_trial
+from comfusion.io import read_trial
 from comfusion.pipeline import GRAVITY, Options, estimate
 from comfusion.plates.forceplates import resample_to_points, saturated_samples
 from comfusion.sim.simulate import Simulation, SimulationConfig, simulate, write_simulation

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from comfusion.body.tables import load_table
 from comfusion.errors import ComfusionError
-from comfusion.io.trial import read_trial
+from comfusion.io import read_trial
 from comfusion.plates.forceplates import plate_wrench, total_wrench
 from comfusion.sim import simulate as sim_module
 from comfusion.sim.simulate import (

@@ -10,7 +10,7 @@ from c3d_factory import patch_parameter, write_c3d
 from conftest import shared_file, shared_trials
 
 from comfusion.errors import ComfusionError
-from comfusion.io.trial import read_trial
+from comfusion.io import read_trial
 
 
 def test_points_are_converted_to_metres_with_point_units(tmp_path):

@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from ..body.markersets import markerset_coverage
-from ..io.trial import read_trial
+from ..io import read_trial
 from ..plates.forceplates import detect_unloaded, plate_wrench, total_wrench, vertical_axis
 
 __all__ = ["describe_trial", "format_description"]
