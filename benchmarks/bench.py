@@ -148,11 +148,12 @@ def make_trial(folder: Path, duration_s: float, seed: int = 0) -> Path:
 def stage_times(path: Path, out_dir: Path, repeats: int) -> dict[str, float]:
     """Seconds per stage (best of ``repeats``) of one trial, in one process."""
     import ezc3d
+    from comfusion.results.export import write_estimate
 
     from comfusion.fusion.complementary import fuse_zero_phase
     from comfusion.io import read_trial
-    from comfusion.pipeline import Options, estimate, estimate_trial, kinematic_com, plate_signals
-    from comfusion.results.export import write_estimate
+    from comfusion.pipeline import Options, estimate, estimate_trial, kinematic_com
+    from comfusion.plates import plate_signals
 
     options = Options()
     output = out_dir / "stages.com.csv"
@@ -161,7 +162,7 @@ def stage_times(path: Path, out_dir: Path, repeats: int) -> dict[str, float]:
     times["numpy_read"], _ = best_of(lambda: numpy_read(path), repeats)
     times["read"], trial = best_of(lambda: read_trial(path), repeats)
     times["plates"], signals = best_of(lambda: plate_signals(trial, options.zero), repeats)
-    times["body"], _ = best_of(lambda: kinematic_com(trial, options, signals), repeats)
+    times["body"], _ = best_of(lambda: kinematic_com(trial, options, signals.up), repeats)
     times["estimate_trial"], result = best_of(lambda: estimate_trial(trial, options), repeats)
     times["fusion"] = max(0.0, times["estimate_trial"] - times["plates"] - times["body"])
     # What the per-trial crossover choice (--crossover auto, the zero-phase default) adds.
@@ -330,8 +331,9 @@ def memory_curve(trials: dict[float, Path], out_dir: Path) -> dict[str, Any]:
 def profile_hotspots(trial: Path, longest: Path, out_dir: Path, top: int = 15) -> dict[str, Any]:
     """cProfile (own time) of one estimate + write of ``trial``; tracemalloc's largest
     allocation sites (peak) of one estimate of ``longest``."""
-    from comfusion.pipeline import estimate
     from comfusion.results.export import write_estimate
+
+    from comfusion.pipeline import estimate
 
     output = out_dir / "profile.com.csv"
     profiler = cProfile.Profile()
@@ -355,7 +357,8 @@ def stage_memory(path: Path) -> dict[str, Any]:
     are invisible to it): the peak above what was live when the stage began, and what stays."""
     from comfusion.body.model import compute_kinematic_com
     from comfusion.io import read_trial
-    from comfusion.pipeline import Options, estimate_trial, plate_signals
+    from comfusion.pipeline import Options, estimate_trial
+    from comfusion.plates import plate_signals
 
     options = Options()
     stages: dict[str, dict[str, float]] = {}

@@ -1,112 +1,71 @@
-"""estimate(trial, options) -> Estimate: the whole chain from a read trial to the fused CoM.
+"""estimate(trial, options) -> Estimate: the chain from a read trial to the fused CoM, as public
+steps that scripts and tests can call one by one.
 
-Order (design.md): markers -> kin; plates -> wrench at the lab origin (point rate); mass; acc, cp,
-contact and wrench-complete masks; fusion by the chosen method; hand-over to kin where the
-wrench does not describe the body. Plain functions over arrays and dataclasses; no file I/O
-except through ``read_trial``.
+1. :func:`kinematic_com` — markers -> the body model's CoM ``kin`` (m).
+2. ``plate_signals`` (``comfusion.plates``) — plates -> the wrench at the lab origin, point rate.
+3. :func:`contact_and_mass` — contact and wrench-complete masks, body mass and its source.
+4. :func:`plate_cues` — ``acc`` = f/m - g (m/s²) and ``cp``, the central axis at kin's height (m).
+5. :func:`fusion_inputs` — what the estimator is given: gaps bridged, and kin's own signals where
+   the wrench does not describe the body, so that nothing of a wrong wrench is integrated.
+6. :func:`fuse` — the chosen estimator (complementary, Kalman, Masuya) -> fused CoM.
+7. :func:`hand_over` — back to kin where the wrench is incomplete, smoothly at the edges.
+
+Plain functions over arrays (SI units, lab frame of the file) and dataclasses; the only file
+reading is :func:`estimate` on a path and a ``--static`` trial. May import every package to its
+left (io, body, plates, fusion); nothing to its right (results, app, study).
 """
 
 from __future__ import annotations
 
 import functools
-import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import ComfusionError, DataWarning
+from ._shared.arrays import dilate, interpolate_nan, missing_rows, second_difference
+from ._shared.constants import GRAVITY
+from ._shared.filtering import lowpass
+from .errors import ComfusionError
 from .io import Trial, read_trial
-from .plates.central_axis import (
-    FLIGHT_THRESHOLD_N,
-    central_axis_at_height,
-    contact_mask,
-    feet_off_plates,
-    force_deficit,
+from .options import Options
+from .plates.central_axis import central_axis_at_height
+from .plates.masks import contact_mask, feet_off_plates, foot_markers, force_deficit
+from .plates.mass import (
+    STANDING_MIN_S,
+    mass_from_impulse,
+    mass_from_standing,
+    remove_force_offset,
+    resolve_mass,
 )
-from .plates.forceplates import (
-    PlateWrench,
-    VerticalAxis,
-    cop_on_loaded_plates,
-    plate_wrench,
-    resample_to_points,
-    saturated_samples,
-    vertical_axis,
-    zero_plate,
-)
+from .plates.signals import PlateSignals, plate_signals
+from .plates.vertical import VerticalAxis
 
 __all__ = [
-    "GRAVITY",
-    "METHODS",
-    "MODES",
+    "ContactState",
     "Estimate",
-    "Options",
-    "PlateSignals",
+    "Fused",
+    "FusionInputs",
+    "contact_and_mass",
     "estimate",
     "estimate_trial",
+    "fuse",
+    "fusion_inputs",
+    "hand_over",
+    "handover_weight",
     "kinematic_com",
-    "plate_signals",
-    "resolve_mass",
+    "plate_cues",
+    "static_mass",
 ]
 
-GRAVITY = 9.80665  # m/s², standard gravity
-METHODS = ("complementary", "kalman", "masuya", "kinematic")
-MODES = ("zero-phase", "causal")
 # Hand-over between fused and kinematic CoM at the edges of wrench-complete windows, s.
 HANDOVER_S = 0.25
 # Frames next to an incomplete frame are also treated as incomplete (a foot lands or leaves).
 INCOMPLETE_DILATION_S = 0.03
-# Agreement expected between mass sources before a warning, fraction.
-MASS_TOLERANCE = 0.02
-
-
-@dataclass(frozen=True)
-class Options:
-    """Settings of one estimate (the CLI options of ``comfusion run``)."""
-
-    method: str = "complementary"
-    mode: str = "zero-phase"
-    f1_hz: float = 4.0
-    f2_hz: float = 0.4
-    crossover: str | None = None  # None: "auto" in zero-phase mode, "fixed" (the paper's) causal
-    flight_threshold_n: float = FLIGHT_THRESHOLD_N
-    mass_kg: float | None = None
-    static: str | None = None
-    table: str = "dumas"
-    sex: str = "male"
-    markerset: str | None = None
-    hip: str = "harrington"
-    zero: str = "auto"  # "auto", "off" or "START:END" seconds
-    max_gap_frames: int = 10
-    components: bool = False
-    segments: bool = False  # also output each segment's CoM and mass
-
-    def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ComfusionError(f"unknown method {self.method!r} (choose from {METHODS})")
-        if self.mode not in MODES:
-            raise ComfusionError(f"unknown mode {self.mode!r} (choose from {MODES})")
-        if self.crossover is None:
-            object.__setattr__(self, "crossover", "auto" if self.mode == "zero-phase" else "fixed")
-        if self.crossover not in ("fixed", "auto"):
-            raise ComfusionError(f"unknown crossover {self.crossover!r} (choose fixed or auto)")
-        if self.mass_kg is not None and not (0 < self.mass_kg < 500):
-            raise ComfusionError(f"--mass {self.mass_kg:g} kg is not a body mass")
-        if self.flight_threshold_n <= 0:
-            raise ComfusionError("--flight-threshold must be positive")
-
-
-@dataclass(frozen=True)
-class PlateSignals:
-    """The contact wrench at the point rate, lab frame."""
-
-    force: np.ndarray  # (n, 3) N on the subject
-    moment: np.ndarray  # (n, 3) N·m about the lab origin
-    cop: np.ndarray  # (n, 3) m, NaN without load
-    up: VerticalAxis
-    zeroing: tuple[str, ...]  # how each plate was zeroed
-    plate_corners: tuple[np.ndarray, ...]
-    valid: np.ndarray  # (n,) bool: finite, unsaturated analog data
+# The first and last frames, where the low-passed kinematic acceleration is unreliable, s.
+_UNRELIABLE_ENDS_S = 0.1
+# The vertical when the plates cannot tell it (no plates, no load).
+_ASSUMED_UP = VerticalAxis(2, 1, False, float("nan"))
 
 
 @dataclass(frozen=True)
@@ -130,7 +89,8 @@ class Estimate:
     markerset: str | None
     point_rate_hz: float
     analog_rate_hz: float
-    vertical_axis: str
+    vertical_axis: VerticalAxis
+    moment: np.ndarray | None = None  # (n, 3) N·m about the lab origin (None without plates)
     components: dict[str, np.ndarray] | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
     crossovers_hz: np.ndarray | None = None  # (3, 2) per lab axis: f1, f2 actually used
@@ -143,359 +103,270 @@ class Estimate:
         return len(self.frame)
 
 
-def _zero_window(zero: str) -> tuple[float, float] | None:
-    try:
-        start, end = (float(v) for v in zero.split(":"))
-    except ValueError:
-        raise ComfusionError(
-            f"--zero {zero!r}: expected auto, off or START:END in seconds"
-        ) from None
-    if not end > start:
-        raise ComfusionError(f"--zero {zero!r}: END must be after START")
-    return start, end
+# ----------------------------------------------------------------------------------------------
+# 1. kinematics, 3. masks and mass, 4. plate cues
+# ----------------------------------------------------------------------------------------------
 
 
-def plate_signals(trial: Trial, zero: str = "auto") -> PlateSignals:
-    """Zero the plates (``auto``: from detected unloaded periods; ``off``; or ``START:END`` s),
-    compute each plate's wrench, sum at the lab origin and resample to the point rate."""
-    if trial.plate_error:
-        raise ComfusionError(f"the force plates cannot be used: {trial.plate_error}")
-    if not trial.plates:
-        raise ComfusionError("the trial has no force plates (use --method kinematic)")
-    window = None if zero in ("auto", "off") else _zero_window(zero)
-    wrenches: list[PlateWrench] = []
-    how = []
-    saturated = np.zeros(trial.n_analog_samples, dtype=bool)
-    for plate in trial.plates:
-        offsets = None
-        if zero != "off":
-            offsets, reason = zero_plate(plate, trial.analog_rate_hz, window)
-            how.append(f"plate {plate.index}: {reason}")
-        saturated |= saturated_samples(plate.signals, trial.analog_rate_hz)
-        wrenches.append(plate_wrench(plate, offsets=offsets))
-    force_a = sum(w.force for w in wrenches)
-    moment_a = sum(w.moment_at_origin for w in wrenches)
-    up = vertical_axis(force_a)
-    loads_a = np.stack([w.force @ up.unit for w in wrenches], axis=1)
-    n = trial.n_frames
-    rate_a, rate_p = trial.analog_rate_hz, trial.point_rate_hz
-    stacked = np.concatenate([force_a, moment_a, loads_a], axis=1)
-    stacked[saturated] = np.nan
-    resampled = resample_to_points(stacked, rate_a, rate_p, n)
-    force, moment, loads = resampled[:, :3], resampled[:, 3:6], resampled[:, 6:]
-    heights = np.array([w.centre @ up.unit for w in wrenches])
-    cop = cop_on_loaded_plates(force, moment, loads, heights, up.unit)
-    valid = np.all(np.isfinite(force), axis=1) & np.all(np.isfinite(moment), axis=1)
-    return PlateSignals(
-        force=force,
-        moment=moment,
-        cop=cop,
-        up=up,
-        zeroing=tuple(how),
-        plate_corners=tuple(p.corners for p in trial.plates),
-        valid=valid,
-    )
+def kinematic_com(trial: Trial, options: Options, up: VerticalAxis | None = None):
+    """The body model's CoM with the run's settings (``comfusion.body.KinematicCoM``); the
+    vertical detected from the plates (``up``) orients the upright HAT of lower-body sets."""
+    from .body.model import compute_kinematic_com
 
-
-def _lowpass(x: np.ndarray, fs: float, cutoff: float = 6.0) -> np.ndarray:
-    """Zero-phase 4th-order Butterworth low-pass along axis 0 (NaN bridged, then restored)."""
-    from scipy.signal import butter, sosfiltfilt
-
-    filled, missing = _fill_nan(x)
-    cutoff = min(cutoff, 0.45 * fs)
-    sos = butter(2, cutoff, fs=fs, output="sos")
-    if len(filled) <= 3 * (2 * len(sos) + 1):
-        return filled
-    out = sosfiltfilt(sos, filled, axis=0)
-    out[missing] = np.nan
-    return out
-
-
-def _fill_nan(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Linear interpolation across NaN rows (nearest value beyond the ends); also the mask."""
-    x = np.asarray(x, dtype=float)
-    missing = ~np.all(np.isfinite(x.reshape(len(x), -1)), axis=1)
-    if not missing.any():
-        return x.copy(), missing
-    if missing.all():
-        raise ComfusionError("no frame has a usable value (the markers the CoM needs are missing)")
-    filled = x.copy()
-    t = np.arange(len(x))
-    flat = filled.reshape(len(x), -1)
-    for k in range(flat.shape[1]):
-        flat[missing, k] = np.interp(t[missing], t[~missing], flat[~missing, k])
-    return flat.reshape(x.shape), missing
-
-
-def _mass_from_wrench(
-    signals: PlateSignals, kin: np.ndarray, complete: np.ndarray, fs: float, min_s: float = 0.3
-):
-    """Body mass from the trial's own complete-wrench window:
-    m = integral(F_up dt) / (g T + v_up(end) - v_up(start)), exact over any window (impulse-
-    momentum), so whole gait cycles are not needed; v_up from the low-passed kinematic CoM.
-    Returns None when no complete window of at least ``min_s`` exists: g T must dwarf the
-    kinematic velocity error (a few cm/s) for a 1 % estimate."""
-    up = signals.up.unit
-    usable = complete & signals.valid & np.all(np.isfinite(kin), axis=1)
-    best = None
-    padded = np.concatenate([[False], usable, [False]])
-    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
-    for start, stop in zip(edges[0::2], edges[1::2], strict=True):
-        if best is None or stop - start > best[1] - best[0]:
-            best = (start, stop)
-    if best is None or (best[1] - best[0]) / fs < min_s:
-        return None
-    start, stop = best
-    margin = round(0.05 * fs)  # the edges of a window are where a missed foot contact hides
-    if (stop - start - 2 * margin) / fs >= min_s:
-        start, stop = start + margin, stop - margin
-    height = _lowpass(kin @ up, fs)  # filtered over the whole trial: no edge effects inside
-    velocity = np.gradient(height, 1 / fs)[start:stop]
-    force = signals.force[start:stop] @ up
-    impulse = np.trapezoid(force, dx=1 / fs)
-    duration = (stop - start - 1) / fs
-    return float(impulse / (GRAVITY * duration + velocity[-1] - velocity[0]))
-
-
-def _force_offset_from_impulse(
-    signals: PlateSignals,
-    kin: np.ndarray,
-    complete: np.ndarray,
-    mass: float,
-    fs: float,
-    min_s: float = 3.0,
-) -> tuple[np.ndarray, float] | None:
-    """Constant offset (3,) N of the total force, from the impulse-momentum balance over the
-    longest complete window: mean(F) = m (g up + (v_end - v_start) / T) + offset.
-
-    For plates that are never unloaded (treadmills, standing) zeroing cannot see the offset; this
-    balance can, using only the kinematic CoM's velocity at the window's two ends (its bias and
-    its noise average out). With a kinematic velocity error of a few cm/s, T >= 3 s bounds the
-    estimate's error to about 1 N. Returns (offset, T) or None without such a window.
-    """
-    up = signals.up.unit
-    usable = complete & signals.valid & np.all(np.isfinite(kin), axis=1)
-    padded = np.concatenate([[False], usable, [False]])
-    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
-    runs = list(zip(edges[0::2], edges[1::2], strict=True))
-    if not runs:
-        return None
-    start, stop = max(runs, key=lambda r: r[1] - r[0])
-    margin = round(0.05 * fs)
-    start, stop = start + margin, stop - margin
-    duration = (stop - start - 1) / fs
-    if duration < min_s:
-        return None
-    velocity = np.gradient(_lowpass(kin, fs), 1 / fs, axis=0)
-    mean_force = np.trapezoid(signals.force[start:stop], dx=1 / fs, axis=0) / duration
-    expected = mass * (GRAVITY * up + (velocity[stop - 1] - velocity[start]) / duration)
-    return mean_force - expected, duration
-
-
-def _remove_force_offset(signals, kin, complete, mass, fs, mass_source):
-    """Subtract the impulse-momentum force offset (applied at the CoP, so the moment changes
-    consistently). The vertical part is kept when the mass itself came from that balance (it
-    is then zero by construction) — and a vertical offset above 5 % of the body weight is more
-    likely a wrong mass than a plate offset: it is reported, not removed."""
-    found = _force_offset_from_impulse(signals, kin, complete, mass, fs)
-    if found is None:
-        return signals, None
-    offset, duration = found
-    up = signals.up.unit
-    vertical = offset @ up
-    note = ""
-    if mass_source == "trial vertical impulse" or abs(vertical) > 0.05 * mass * GRAVITY:
-        if abs(vertical) > 0.05 * mass * GRAVITY:
-            note = (
-                f"; the vertical balance is off by {vertical:.0f} N "
-                f"({100 * vertical / (mass * GRAVITY):.0f} % of body weight): check the body mass"
-            )
-        offset = offset - vertical * up
-    cop = signals.cop.copy()
-    missing = ~np.all(np.isfinite(cop), axis=1)
-    if missing.all():
-        return signals, None
-    cop[missing] = np.nanmean(cop[~missing], axis=0)
-    corrected = replace(
-        signals, force=signals.force - offset, moment=signals.moment - np.cross(cop, offset)
-    )
-    text = ", ".join(f"{v:+.1f}" for v in offset)
-    return corrected, (
-        f"plates never unloaded: total force offset ({text}) N estimated from the "
-        f"impulse-momentum balance over {duration:.1f} s and removed{note}"
+    return compute_kinematic_com(
+        trial,
+        markerset=options.markerset,
+        table=options.table,
+        sex=options.sex,
+        mass_kg=options.mass_kg or trial.subject.body_mass_kg,
+        hip=options.hip,
+        max_gap_frames=options.max_gap_frames,
+        segments=options.segments,
+        vertical=up.unit if up is not None and up.detected else None,
     )
 
 
 @functools.lru_cache(maxsize=16)
-def _mass_from_static(path: str, zero: str) -> float:
-    """Mean vertical reaction over the loaded part of a standing trial, divided by g."""
+def _standing_mass(path: str, zero: str, threshold_n: float) -> float:
     static = read_trial(path)
     try:
         signals = plate_signals(static, zero)
     except ComfusionError as error:
         raise error.with_path(path) from None
-    vertical = signals.force @ signals.up.unit
-    loaded = vertical > FLIGHT_THRESHOLD_N
-    if loaded.sum() < 0.5 * static.point_rate_hz:
-        raise ComfusionError("the static trial has less than 0.5 s of load on the plates", path)
-    return float(np.nanmean(vertical[loaded]) / GRAVITY)
-
-
-def resolve_mass(
-    options: Options,
-    trial: Trial,
-    from_trial: float | None,
-    *,
-    quiet: bool = False,
-) -> tuple[float | None, str | None, list[str]]:
-    """Choose the body mass: --mass, then --static, then the file's metadata, then the trial's
-    own complete-wrench impulse. Warn when any two available sources disagree by more than 2 %."""
-    sources: list[tuple[str, float]] = []
-    if options.mass_kg is not None:
-        sources.append(("--mass", options.mass_kg))
-    if options.static:
-        sources.append(
-            (
-                f"static trial {Path(options.static).name}",
-                _mass_from_static(options.static, options.zero),
-            )
+    mass = mass_from_standing(signals, threshold_n, static.point_rate_hz)
+    if mass is None:
+        raise ComfusionError(
+            f"the static trial has less than {STANDING_MIN_S} s of load on the plates", path
         )
-    if trial.subject.body_mass_kg is not None:
-        sources.append((f"file {trial.subject.body_mass_source}", trial.subject.body_mass_kg))
-    if from_trial is not None and 10 < from_trial < 500:
-        sources.append(("trial vertical impulse", from_trial))
-    notes = []
-    if not sources:
-        return None, None, notes
-    chosen_name, chosen = sources[0]
-    for name, value in sources[1:]:
-        if abs(value - chosen) > MASS_TOLERANCE * chosen:
-            message = (
-                f"body mass sources disagree: {chosen:.1f} kg ({chosen_name}) vs {value:.1f} kg "
-                f"({name}); using {chosen_name}"
-            )
-            notes.append(message)
-            if not quiet:
-                warnings.warn(f"{trial.path}: {message}", DataWarning, stacklevel=3)
-    return float(chosen), chosen_name, notes
+    return mass
 
 
-# Foot marker names (after the side letter) used to tell when a foot is on the floor: heel,
-# toe, ankle and the forefoot markers of Plug-in Gait, Oxford foot, CGM2 and common custom sets.
-_FOOT_MARKERS = (
-    "HEE",
-    "HEEL",
-    "CAL",
-    "TOE",
-    "ANK",
-    "MT1",
-    "MT2",
-    "MT5",
-    "FMH",
-    "SMH",
-    "VMH",
-    "MH1",
-    "MH5",
-    "P1M",
-    "P5M",
-    "D1M",
-    "D5M",
-    "HLX",
-    ".TO",
-    "TOE1",
-    "MTH1",
-    "MTH5",
-    "PHAL1",
-    "PHAL5",
-)
+def static_mass(options: Options) -> tuple[str, float] | None:
+    """(source name, kg) of the ``--static`` standing trial: its mean vertical reaction over the
+    loaded frames (above the flight threshold), over g; None without ``--static``."""
+    if not options.static:
+        return None
+    mass = _standing_mass(options.static, options.zero, options.flight_threshold_n)
+    return f"static trial {Path(options.static).name}", mass
 
 
-def _foot_markers(trial: Trial) -> list[np.ndarray]:
-    """Marker trajectories of each foot, (n, k, 3), from the usual heel/toe/forefoot labels."""
-    feet = []
-    for side in ("L", "R"):
-        indices = {trial.find(side + name) for name in _FOOT_MARKERS} - {None}
-        if indices:
-            feet.append(trial.points[:, sorted(indices), :])
-    return feet
+@dataclass(frozen=True)
+class ContactState:
+    """When the subject touches the ground, when the plates see every contact, and the mass."""
+
+    contact: np.ndarray  # (n,) bool, |f| >= the flight threshold
+    complete: np.ndarray  # (n,) bool, every contact on a plate and the analog data valid
+    mass_kg: float
+    mass_source: str
+    notes: tuple[str, ...]
 
 
-def _dilate(mask: np.ndarray, frames: int) -> np.ndarray:
-    if frames <= 0 or not mask.any():
-        return mask
-    kernel = np.ones(2 * frames + 1)
-    return np.convolve(mask.astype(float), kernel, mode="same") > 0
+def contact_and_mass(
+    trial: Trial, options: Options, signals: PlateSignals, kin: np.ndarray
+) -> ContactState:
+    """Contact and wrench-complete masks and the body mass (kg) of a trial.
+
+    A foot off the plates is seen by its markers (``feet_off_plates``) or, when the markers
+    missed it, as missing vertical force (plates < m (z''_kin + g) by a quarter of the body
+    weight). That second test needs the mass, and the mass — when no other source has it —
+    needs complete frames: two rounds settle both. Raises ComfusionError without any mass.
+    """
+    fs = trial.point_rate_hz
+    up = signals.up.unit
+    if missing_rows(kin).all():
+        raise ComfusionError("no frame has a usable value (the markers the CoM needs are missing)")
+    contact = contact_mask(signals.force, options.flight_threshold_n)
+    feet = foot_markers(trial)
+    n = trial.n_frames
+    off_plates = (
+        feet_off_plates(feet, list(signals.plate_corners), up, fs) if feet else np.zeros(n, bool)
+    )
+    complete = signals.valid & ~off_plates
+    kin_up_acc = second_difference(lowpass(kin, fs), fs) @ up
+    measured = lowpass(signals.force @ up, fs)
+    ends = round(_UNRELIABLE_ENDS_S * fs)
+    unreliable = dilate(missing_rows(kin), ends)
+    unreliable[:ends] = True
+    unreliable[len(unreliable) - ends :] = True
+    static = static_mass(options)
+    candidate = complete.copy()
+    for _ in range(2):
+        guess = mass_from_impulse(signals, kin, candidate, fs)
+        mass, _, _ = resolve_mass(
+            trial, given_kg=options.mass_kg, static=static, from_impulse=guess, quiet=True
+        )
+        if mass is None:
+            break
+        expected = lowpass(mass * (kin_up_acc + GRAVITY), fs)
+        deficit = force_deficit(measured, expected, mass * GRAVITY) & ~unreliable
+        candidate = complete & ~deficit
+        candidate &= ~dilate(~candidate, round(INCOMPLETE_DILATION_S * fs))
+    mass, source, notes = resolve_mass(
+        trial, given_kg=options.mass_kg, static=static, from_impulse=guess
+    )
+    if mass is None:
+        raise ComfusionError(
+            "body mass unknown: the file carries none and the wrench is never complete for "
+            "0.3 s; give --mass KG or --static FILE"
+        )
+    return ContactState(contact, candidate, mass, source, tuple(notes))
 
 
-def _handover_weight(complete: np.ndarray, fs: float, causal: bool) -> np.ndarray:
-    """Weight of the fused estimate: 0 on incomplete frames, rising to 1 over ``HANDOVER_S``
-    inside complete windows (raised cosine of the distance to the nearest incomplete frame; in
-    causal mode only the distance since the last incomplete frame, which needs no future)."""
-    n = len(complete)
-    if complete.all():
-        return np.ones(n)
-    index = np.arange(n)
-    last_bad = np.maximum.accumulate(np.where(~complete, index, -(10**9)))
-    distance = index - last_bad
-    if not causal:
-        next_bad = np.minimum.accumulate(np.where(~complete, index, 10**9)[::-1])[::-1]
-        distance = np.minimum(distance, next_bad - index)
-    ramp = np.clip(distance / (HANDOVER_S * fs), 0.0, 1.0)
-    return np.where(complete, 0.5 - 0.5 * np.cos(np.pi * ramp), 0.0)
+def plate_cues(
+    signals: PlateSignals, kin: np.ndarray, contact: np.ndarray, mass_kg: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``acc`` = f/m - g (n, 3) m/s² and ``cp`` (n, 3) m: the central axis at the height of
+    ``kin`` on contact frames, ``kin`` elsewhere (flight: the paper's fallback) and wherever the
+    axis is undefined."""
+    up = signals.up.unit
+    acc = signals.force / mass_kg - GRAVITY * up
+    with np.errstate(invalid="ignore"):
+        cp = np.where(
+            contact[:, None], central_axis_at_height(kin, signals.force, signals.moment, up), kin
+        )
+    return acc, np.where(np.isfinite(cp), cp, kin)
 
 
-def _second_difference(x: np.ndarray, fs: float) -> np.ndarray:
-    """Central second difference (ends repeated), m/s² from m."""
-    out = np.empty_like(x)
-    out[1:-1] = (x[2:] - 2 * x[1:-1] + x[:-2]) * fs**2
-    out[0], out[-1] = out[1], out[-2]
-    return out
+# ----------------------------------------------------------------------------------------------
+# 5. fusion inputs, 6. fusion, 7. hand-over
+# ----------------------------------------------------------------------------------------------
 
 
-def _fuse(method, options, kin, kin_raw, acc, cp, signals, contact, complete, fs):
-    """Run the chosen estimator on gap-filled inputs.
+@dataclass(frozen=True)
+class FusionInputs:
+    """What an estimator is given (SI, lab frame, ``fs`` Hz). ``kin`` has its gaps bridged
+    (``kin_raw`` keeps them, ``kin_missing`` marks them); ``acc`` and ``cp`` are the plates'
+    signals where ``usable`` (wrench complete and kin present) and kin's own (its second
+    difference, itself) elsewhere, so that nothing of a wrong wrench is integrated."""
 
-    Returns (com, components or None, crossovers (3, 2) Hz or None, notes)."""
-    if method == "complementary":
-        if options.crossover == "auto":
-            from .fusion.spectral import fuse_auto
+    kin: np.ndarray
+    kin_raw: np.ndarray
+    kin_missing: np.ndarray
+    acc: np.ndarray
+    cp: np.ndarray
+    usable: np.ndarray
+    contact: np.ndarray
+    force: np.ndarray
+    moment: np.ndarray
+    up: VerticalAxis
+    fs: float
 
-            auto = fuse_auto(
-                kin,
-                acc,
-                cp,
-                fs,
-                complete,
-                signals.up.unit,
-                mode=options.mode,
-                f1=options.f1_hz,
-                f2=options.f2_hz,
-                contact=contact,
-            )
-            parts = {"kin_part": auto.kin_part, "acc_part": auto.acc_part, "cp_part": auto.cp_part}
-            return auto.com, parts, _lab_axes_crossovers(auto, signals.up.unit), list(auto.notes)
-        from .fusion.complementary import fuse_causal, fuse_zero_phase
+    @classmethod
+    def from_estimate(cls, estimate: Estimate) -> FusionInputs:
+        """The inputs the pipeline gave (or would give) the estimator for ``estimate``'s trial:
+        run a ``kinematic`` estimate to get the unfused signals, then fuse them your way."""
+        if estimate.moment is None:
+            raise ComfusionError("the estimate has no plate wrench to fuse")
+        return fusion_inputs(
+            estimate.kin,
+            estimate.acc,
+            estimate.cp,
+            estimate.wrench_complete,
+            estimate.contact,
+            estimate.grf,
+            estimate.moment,
+            estimate.vertical_axis,
+            estimate.point_rate_hz,
+        )
 
-        fuse = fuse_causal if options.mode == "causal" else fuse_zero_phase
-        result = fuse(kin, acc, cp, fs, f1=options.f1_hz, f2=options.f2_hz)
-        parts = {
-            "kin_part": result.kin_part,
-            "acc_part": result.acc_part,
-            "cp_part": result.cp_part,
-        }
-        fixed = np.tile([options.f1_hz, options.f2_hz], (3, 1))
-        return result.com, parts, fixed, []
+
+def fusion_inputs(
+    kin: np.ndarray,
+    acc: np.ndarray,
+    cp: np.ndarray,
+    complete: np.ndarray,
+    contact: np.ndarray,
+    force: np.ndarray,
+    moment: np.ndarray,
+    up: VerticalAxis,
+    fs: float,
+) -> FusionInputs:
+    """Build :class:`FusionInputs` from the pipeline's signals: ``kin``, ``cp`` (n, 3) m, ``acc``
+    (n, 3) m/s², ``complete`` and ``contact`` (n,) bool, ``force`` N and ``moment`` N·m about
+    the lab origin (n, 3). Raises ComfusionError when kin is missing on every frame."""
+    kin_missing = missing_rows(kin)
+    if kin_missing.all():
+        raise ComfusionError("no frame has a usable value (the markers the CoM needs are missing)")
+    kin_filled = interpolate_nan(kin)
+    usable = complete & ~kin_missing  # the wrench is the body's and kin anchors the fusion
+    acc_in = np.where(usable[:, None], acc, second_difference(kin_filled, fs))
+    cp_in = np.where(usable[:, None] & np.isfinite(cp), cp, kin_filled)
+    acc_in = np.where(np.isfinite(acc_in), acc_in, 0.0)
+    return FusionInputs(
+        kin_filled, kin, kin_missing, acc_in, cp_in, usable, contact, force, moment, up, fs
+    )
+
+
+@dataclass(frozen=True)
+class Fused:
+    """An estimator's output on :class:`FusionInputs` (before the hand-over)."""
+
+    com: np.ndarray  # (n, 3) m
+    components: dict[str, np.ndarray] | None  # kin_part, acc_part, cp_part (complementary)
+    crossovers_hz: np.ndarray | None  # (3, 2) f1, f2 per lab axis
+    notes: tuple[str, ...] = ()
+
+
+def fuse(inputs: FusionInputs, options: Options) -> Fused:
+    """Run the estimator ``options.method`` (not ``kinematic``) on ``inputs``."""
+    if options.method == "complementary":
+        return _fuse_complementary(inputs, options)
     from .fusion.kalman import classical_kalman, masuya_kalman
 
     smooth = options.mode == "zero-phase"
-    kin = kin_raw  # the Kalman filters bridge gaps themselves
-    if method == "kalman":
-        result = classical_kalman(kin, acc, cp, fs, contact, complete, smooth=smooth)
+    # the Kalman filters bridge kin's gaps themselves
+    if options.method == "kalman":
+        result = classical_kalman(
+            inputs.kin_raw,
+            inputs.acc,
+            inputs.cp,
+            inputs.fs,
+            inputs.contact,
+            inputs.usable,
+            smooth=smooth,
+        )
     else:
         result = masuya_kalman(
-            kin, acc, signals.force, signals.moment, fs, contact, complete, smooth=smooth
+            inputs.kin_raw,
+            inputs.acc,
+            inputs.force,
+            inputs.moment,
+            inputs.fs,
+            inputs.contact,
+            inputs.usable,
+            smooth=smooth,
         )
-    return result.com, None, None, []
+    return Fused(result.com, None, None)
+
+
+def _fuse_complementary(inputs: FusionInputs, options: Options) -> Fused:
+    kin, acc, cp, fs = inputs.kin, inputs.acc, inputs.cp, inputs.fs
+    if options.crossover != "fixed":
+        from .fusion.spectral import fuse_auto
+
+        auto = fuse_auto(
+            kin,
+            acc,
+            cp,
+            fs,
+            inputs.usable,
+            inputs.up.unit,
+            strategy=options.crossover,
+            mode=options.mode,
+            f1=options.f1_hz,
+            f2=options.f2_hz,
+            bias=options.vertical_bias,
+            contact=inputs.contact,
+        )
+        parts = {"kin_part": auto.kin_part, "acc_part": auto.acc_part, "cp_part": auto.cp_part}
+        crossovers = _lab_axes_crossovers(auto, inputs.up.unit)
+        return Fused(auto.com, parts, crossovers, tuple(auto.notes))
+    from .fusion.complementary import fuse_causal, fuse_zero_phase
+
+    apply = fuse_causal if options.mode == "causal" else fuse_zero_phase
+    result = apply(kin, acc, cp, fs, f1=options.f1_hz, f2=options.f2_hz)
+    parts = {"kin_part": result.kin_part, "acc_part": result.acc_part, "cp_part": result.cp_part}
+    return Fused(result.com, parts, np.tile([options.f1_hz, options.f2_hz], (3, 1)))
 
 
 def _lab_axes_crossovers(auto, up: np.ndarray) -> np.ndarray:
@@ -509,128 +380,82 @@ def _lab_axes_crossovers(auto, up: np.ndarray) -> np.ndarray:
     return out
 
 
-def kinematic_com(trial: Trial, options: Options, signals: PlateSignals | None):
-    """The body model's CoM with the run's settings (``comfusion.body.model.KinematicCoM``); the
-    vertical detected from the plates orients the upright HAT of lower-body marker sets."""
-    from .body.model import compute_kinematic_com
+def handover_weight(usable: np.ndarray, fs: float, causal: bool) -> np.ndarray:
+    """Weight (n,) of the fused estimate: 0 on frames that are not ``usable``, rising to 1 over
+    ``HANDOVER_S`` inside usable windows (raised cosine of the distance to the nearest unusable
+    frame; in causal mode only the distance since the last one, which needs no future)."""
+    n = len(usable)
+    if usable.all():
+        return np.ones(n)
+    index = np.arange(n)
+    last_bad = np.maximum.accumulate(np.where(~usable, index, -(10**9)))
+    distance = index - last_bad
+    if not causal:
+        next_bad = np.minimum.accumulate(np.where(~usable, index, 10**9)[::-1])[::-1]
+        distance = np.minimum(distance, next_bad - index)
+    ramp = np.clip(distance / (HANDOVER_S * fs), 0.0, 1.0)
+    return np.where(usable, 0.5 - 0.5 * np.cos(np.pi * ramp), 0.0)
 
-    return compute_kinematic_com(
-        trial,
-        markerset=options.markerset,
-        table=options.table,
-        sex=options.sex,
-        mass_kg=options.mass_kg or trial.subject.body_mass_kg,
-        hip=options.hip,
-        max_gap_frames=options.max_gap_frames,
-        segments=options.segments,
-        vertical=signals.up.unit if signals is not None and signals.up.detected else None,
-    )
+
+def hand_over(fused: np.ndarray, inputs: FusionInputs, causal: bool) -> np.ndarray:
+    """The output CoM (n, 3) m: ``fused`` where the wrench is usable, kin where not, blended by
+    :func:`handover_weight`; NaN exactly where kin is missing."""
+    weight = handover_weight(inputs.usable, inputs.fs, causal)[:, None]
+    com = inputs.kin + weight * (fused - inputs.kin)
+    com[inputs.kin_missing] = np.nan
+    return com
+
+
+# ----------------------------------------------------------------------------------------------
+# the whole chain
+# ----------------------------------------------------------------------------------------------
 
 
 def estimate_trial(trial: Trial, options: Options) -> Estimate:
     """Fused CoM of a read trial (see the module docstring for the chain)."""
-    fs = trial.point_rate_hz
     notes: list[str] = list(trial.notes)
-    n = trial.n_frames
     use_plates = options.method != "kinematic" or bool(trial.plates)
     signals = plate_signals(trial, options.zero) if use_plates else None
-    body = kinematic_com(trial, options, signals)
+    body = kinematic_com(trial, options, signals.up if signals is not None else None)
     notes += list(body.notes)
-    kin = body.com
     if signals is None:  # kinematics only, and the file has no plates
-        mass, source, mass_notes = resolve_mass(options, trial, None)
-        nan3 = np.full((n, 3), np.nan)
-        no = np.zeros(n, dtype=bool)
-        return _estimate(
-            trial,
-            options,
-            body,
-            com=kin.copy(),
-            cp=kin.copy(),
-            acc=nan3,
-            grf=nan3,
-            cop=nan3,
-            contact=no,
-            wrench_complete=no,
-            mass_kg=mass,
-            mass_source=source,
-            vertical_axis="+z",
-            notes=tuple(notes + mass_notes),
-        )
+        return _kinematic_only(trial, options, body, notes)
     notes += list(signals.zeroing)
-    up = signals.up.unit
-    contact = contact_mask(signals.force, options.flight_threshold_n)
-    feet = _foot_markers(trial)
-    off_plates = (
-        feet_off_plates(feet, list(signals.plate_corners), up, fs) if feet else np.zeros(n, bool)
-    )
-    complete = signals.valid & ~off_plates
-    # The mass (when no other source has it) and the wrench-complete mask depend on each other:
-    # a foot off the plates that the markers missed shows as missing vertical force, which needs
-    # the mass to see. Two rounds settle it.
-    kin_up_acc = _second_difference(_lowpass(kin, fs), fs) @ up
-    measured = _lowpass(signals.force @ up, fs)
-    unreliable = _dilate(~np.all(np.isfinite(kin), axis=1), round(0.1 * fs))
-    unreliable[: round(0.1 * fs)] = True
-    unreliable[len(unreliable) - round(0.1 * fs) :] = True
-    candidate = complete.copy()
-    for _ in range(2):
-        mass_guess = _mass_from_wrench(signals, kin, candidate, fs)
-        mass, source, mass_notes = resolve_mass(options, trial, mass_guess, quiet=True)
-        if mass is None:
-            break
-        expected = _lowpass(mass * (kin_up_acc + GRAVITY), fs)
-        deficit = force_deficit(measured, expected, mass * GRAVITY) & ~unreliable
-        candidate = complete & ~deficit
-        candidate &= ~_dilate(~candidate, round(INCOMPLETE_DILATION_S * fs))
-    mass, source, mass_notes = resolve_mass(options, trial, mass_guess)
-    notes += mass_notes
-    if mass is None:
-        raise ComfusionError(
-            "body mass unknown: the file carries none and the wrench is never complete for "
-            "0.3 s; give --mass KG or --static FILE"
+    kin = body.com
+    fs = trial.point_rate_hz
+    state = contact_and_mass(trial, options, signals, kin)
+    notes += list(state.notes)
+    if options.zero == "auto" and signals.never_unloaded:
+        signals, offset_note = remove_force_offset(
+            signals, kin, state.complete, state.mass_kg, fs, state.mass_source
         )
-    complete = candidate
-    never_zeroed = options.zero == "auto" and any("never unloaded" in z for z in signals.zeroing)
-    if never_zeroed:
-        signals, offset_note = _remove_force_offset(signals, kin, complete, mass, fs, source)
         if offset_note:
             notes.append(offset_note)
-    gravity = GRAVITY * up
-    acc = signals.force / mass - gravity
-    with np.errstate(invalid="ignore"):
-        cp = np.where(
-            contact[:, None], central_axis_at_height(kin, signals.force, signals.moment, up), kin
-        )
-    cp = np.where(np.isfinite(cp), cp, kin)
-
-    crossovers = None
+    acc, cp = plate_cues(signals, kin, state.contact, state.mass_kg)
+    components = crossovers = None
     if options.method == "kinematic":
-        com, components = kin.copy(), None
+        com = kin.copy()
     else:
-        kin_filled, kin_missing = _fill_nan(kin)
-        # Where the wrench is not the body's, hand the estimator signals consistent with kin so
-        # that nothing of the bad wrench is integrated; the output there is kin itself.
-        # frames where the wrench is the body's and kin exists (it anchors the fusion)
-        usable = complete & ~kin_missing
-        acc_in = np.where(usable[:, None], acc, _second_difference(kin_filled, fs))
-        cp_in = np.where(usable[:, None] & np.isfinite(cp), cp, kin_filled)
-        acc_in = np.where(np.isfinite(acc_in), acc_in, 0.0)
-        fused, components, crossovers, fuse_notes = _fuse(
-            options.method, options, kin_filled, kin, acc_in, cp_in, signals, contact, usable, fs
+        inputs = fusion_inputs(
+            kin,
+            acc,
+            cp,
+            state.complete,
+            state.contact,
+            signals.force,
+            signals.moment,
+            signals.up,
+            fs,
         )
-        notes += fuse_notes
-        weight = _handover_weight(usable, fs, options.mode == "causal")[:, None]
-        com = kin_filled + weight * (fused - kin_filled)
-        com[kin_missing] = np.nan
-        if components is not None:
-            components = {
-                k: np.where(kin_missing[:, None], np.nan, v) for k, v in components.items()
-            }
-        if not usable.any():
+        fused = fuse(inputs, options)
+        notes += list(fused.notes)
+        com = hand_over(fused.com, inputs, options.mode == "causal")
+        crossovers = fused.crossovers_hz
+        if fused.components is not None and options.components:
+            missing = inputs.kin_missing[:, None]
+            components = {k: np.where(missing, np.nan, v) for k, v in fused.components.items()}
+        if not inputs.usable.any():
             notes.append("the wrench is never complete: the estimate is the kinematic CoM")
-    if not options.components:
-        components = None
     return _estimate(
         trial,
         options,
@@ -639,15 +464,42 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         cp=cp,
         acc=acc,
         grf=signals.force,
+        moment=signals.moment,
         cop=signals.cop,
-        contact=contact,
-        wrench_complete=complete,
-        mass_kg=mass,
-        mass_source=source,
-        vertical_axis=signals.up.label,
+        contact=state.contact,
+        wrench_complete=state.complete,
+        mass_kg=state.mass_kg,
+        mass_source=state.mass_source,
+        vertical_axis=signals.up,
         components=components,
         notes=tuple(notes),
         crossovers_hz=crossovers,
+    )
+
+
+def _kinematic_only(trial: Trial, options: Options, body, notes: list[str]) -> Estimate:
+    """The estimate of a trial without plates: kin, and the mass from what is known."""
+    mass, source, mass_notes = resolve_mass(
+        trial, given_kg=options.mass_kg, static=static_mass(options)
+    )
+    n = trial.n_frames
+    nan3 = np.full((n, 3), np.nan)
+    no = np.zeros(n, dtype=bool)
+    return _estimate(
+        trial,
+        options,
+        body,
+        com=body.com.copy(),
+        cp=body.com.copy(),
+        acc=nan3,
+        grf=nan3,
+        cop=nan3,
+        contact=no,
+        wrench_complete=no,
+        mass_kg=mass,
+        mass_source=source,
+        vertical_axis=_ASSUMED_UP,
+        notes=tuple(notes + mass_notes),
     )
 
 
@@ -673,10 +525,13 @@ def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
     )
 
 
-def estimate(path: str | Path, options: Options | None = None) -> Estimate:
-    """Read a C3D trial and estimate its CoM; ComfusionError (naming the file) on failure."""
+def estimate(source: str | Path | Trial, options: Options | None = None) -> Estimate:
+    """Estimate the CoM of a trial given as a C3D path or an already-read :class:`Trial`;
+    ComfusionError (naming the file) on failure."""
     options = options or Options()
+    trial = source if isinstance(source, Trial) else None
+    path = trial.path if trial is not None else source
     try:
-        return estimate_trial(read_trial(path), options)
+        return estimate_trial(trial if trial is not None else read_trial(path), options)
     except ComfusionError as error:
         raise error.with_path(path) from None

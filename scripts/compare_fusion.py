@@ -28,16 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
+from comfusion._shared.constants import GRAVITY
 from comfusion.errors import ComfusionError, DataWarning
 from comfusion.fusion.spectral import fuse_auto
-from comfusion.pipeline import (
-    GRAVITY,
-    Options,
-    _fill_nan,
-    _handover_weight,
-    _second_difference,
-    estimate,
-)
+from comfusion.pipeline import FusionInputs, Options, estimate, hand_over
 from comfusion.study.validate import (
     SCENARIOS,
     dynamic_consistency,
@@ -65,44 +59,22 @@ PIPELINE = {
 ORDER = ["kinematic", "fixed", "auto", "auto-optimal", "auto+bias", "kalman", "masuya"]
 
 
-def fusion_inputs(est) -> dict:
-    """The signals ``pipeline.estimate_trial`` hands to ``_fuse`` (zero-phase mode)."""
-    fs = est.point_rate_hz
-    kin, missing = _fill_nan(est.kin)
-    usable = est.wrench_complete & ~missing
-    acc = np.where(usable[:, None], est.acc, _second_difference(kin, fs))
-    cp = np.where(usable[:, None] & np.isfinite(est.cp), est.cp, kin)
-    acc = np.where(np.isfinite(acc), acc, 0.0)
-    axis = "xyz".index(est.vertical_axis[1])
-    up = np.zeros(3)
-    up[axis] = -1.0 if est.vertical_axis[0] == "-" else 1.0
-    return {"kin": kin, "missing": missing, "acc": acc, "cp": cp, "usable": usable, "up": up}
-
-
-def hand_over(inputs: dict, fused: np.ndarray, fs: float) -> np.ndarray:
-    """The pipeline's hand-over to kin at the edges of usable windows (zero-phase)."""
-    weight = _handover_weight(inputs["usable"], fs, False)[:, None]
-    com = inputs["kin"] + weight * (fused - inputs["kin"])
-    com[inputs["missing"]] = np.nan
-    return com
-
-
-def spectral_variants(est, inputs: dict) -> tuple[dict, dict]:
+def spectral_variants(est, inputs: FusionInputs) -> tuple[dict, dict]:
     """CoM of every SPECTRAL variant, and what the auto fusion decided."""
     fs = est.point_rate_hz
     out, info = {}, {}
     for name, kwargs in SPECTRAL.items():
         result = fuse_auto(
-            inputs["kin"],
-            inputs["acc"],
-            inputs["cp"],
+            inputs.kin,
+            inputs.acc,
+            inputs.cp,
             fs,
-            inputs["usable"],
-            inputs["up"],
+            inputs.usable,
+            inputs.up.unit,
             contact=est.contact,
             **kwargs,
         )
-        out[name] = hand_over(inputs, result.com, fs)
+        out[name] = hand_over(result.com, inputs, causal=False)
         if name == "auto+bias":
             info["bias"] = result.bias
         if name == "auto":
@@ -135,18 +107,18 @@ def run_sim_case(scenario: str, seed: int, duration: float, folder: str) -> dict
         if name == "fixed":
             base = est
     assert base is not None
-    inputs = fusion_inputs(base)
+    inputs = FusionInputs.from_estimate(base)
     spectral, info = spectral_variants(base, inputs)
     coms.update(spectral)
     fs = base.point_rate_hz
     truth = truth[: base.n_frames]
-    up = inputs["up"]
+    up = inputs.up.unit
     errors = {k: v - truth for k, v in coms.items()}
     flights = {
         k: mid_flight_acceleration_error(v @ up, fs, base.contact, GRAVITY, base.wrench_complete)
         for k, v in coms.items()
     }
-    usable = inputs["usable"]
+    usable = inputs.usable
     true_bias = float(np.nanmean((coms["auto"] - truth)[usable] @ up)) if usable.any() else np.nan
     return {
         "scenario": scenario,
@@ -242,11 +214,11 @@ def real_rows() -> tuple[str, list]:
             lines.append(f"| {path.name} | fails: {error.cause} |" + " |" * (len(ORDER) + 1))
             continue
         assert base is not None
-        inputs = fusion_inputs(base)
+        inputs = FusionInputs.from_estimate(base)
         spectral, info = spectral_variants(base, inputs)
         coms.update(spectral)
         fs = base.point_rate_hz
-        up = inputs["up"]
+        up = inputs.up.unit
         vertical = base.grf @ up
         row = {"trial": path.name, "complete_pct": 100 * float(base.wrench_complete.mean())}
         cells = []

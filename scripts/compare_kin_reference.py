@@ -27,7 +27,7 @@ import numpy as np
 from comfusion.body.model import compute_kinematic_com
 from comfusion.errors import ComfusionError, DataWarning
 from comfusion.io import read_trial
-from comfusion.plates.forceplates import plate_wrench, resample_to_points, total_wrench
+from comfusion.plates import plate_wrench, resample_to_points, total_wrench
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 AXES = "xyz"

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from comfusion._shared.constants import GRAVITY
 from comfusion.errors import ComfusionError
-from comfusion.pipeline import GRAVITY, Options, estimate
+from comfusion.pipeline import Options, estimate
 from comfusion.study.validate import dynamic_consistency, mid_flight_acceleration_error
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"

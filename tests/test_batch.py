@@ -22,7 +22,7 @@ from comfusion.app.cli import main
 from comfusion.errors import ComfusionError
 from comfusion.io import read_trial
 from comfusion.pipeline import Options
-from comfusion.results.export import CSV_COLUMNS
+from comfusion.results.contract import CSV_COLUMNS
 
 
 def cli(*args):

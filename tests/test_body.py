@@ -903,7 +903,7 @@ def test_kin_against_vicons_centre_of_mass(table):
 
 @pytest.mark.shared
 def test_static_kin_sits_over_the_mean_centre_of_pressure():
-    from comfusion.plates.forceplates import plate_wrench
+    from comfusion.plates import plate_wrench
 
     trial = real("bzoo_HC030A01_static.c3d")
     cop = np.nanmean(plate_wrench(trial.plates[0]).cop, axis=0)

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from comfusion.errors import ComfusionError
 from comfusion.io import read_trial
-from comfusion.plates.forceplates import (
+from comfusion.plates import (
     combined_cop,
     detect_unloaded,
     plate_axes,

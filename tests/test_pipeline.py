@@ -11,7 +11,7 @@ from conftest import REPO, SHARED_DATA, shared_file
 from sim_trials import rms, simulated
 
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.pipeline import Options, _handover_weight, estimate
+from comfusion.pipeline import Options, estimate, handover_weight
 from comfusion.study.validate import mid_flight_acceleration_error
 
 MARKERSETS = REPO / "anthropometry" / "markersets"
@@ -146,14 +146,14 @@ def test_bad_options_are_one_line_errors():
         estimate(path, Options(zero="later"))
 
 
-def test_handover_weight_is_zero_off_and_smooth_on():
+def testhandover_weight_is_zero_off_and_smooth_on():
     complete = np.ones(400, dtype=bool)
     complete[100:150] = False
     fs = 100.0
-    w = _handover_weight(complete, fs, causal=False)
+    w = handover_weight(complete, fs, causal=False)
     assert np.all(w[100:150] == 0) and w[300] == 1.0
     assert np.all(np.abs(np.diff(w)) <= np.pi / (2 * 0.25 * fs) + 1e-12)  # raised cosine slope
-    causal = _handover_weight(complete, fs, causal=True)
+    causal = handover_weight(complete, fs, causal=True)
     assert causal[99] == 1.0  # no look-ahead: full weight until the incomplete frame arrives
     np.testing.assert_array_equal(w[150:], causal[150:][: len(w[150:])] * 0 + w[150:])
 

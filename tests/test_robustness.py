@@ -21,10 +21,11 @@ from c3d_factory import patch_parameter
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from comfusion._shared.constants import GRAVITY
 from comfusion.errors import ComfusionError
 from comfusion.io import read_trial
-from comfusion.pipeline import GRAVITY, Options, estimate
-from comfusion.plates.forceplates import resample_to_points, saturated_samples
+from comfusion.pipeline import Options, estimate
+from comfusion.plates import resample_to_points, saturated_samples
 from comfusion.sim.simulate import Simulation, SimulationConfig, simulate, write_simulation
 
 # ----------------------------------------------------------------------------------------------

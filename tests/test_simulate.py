@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from comfusion.body.tables import load_table
 from comfusion.errors import ComfusionError
 from comfusion.io import read_trial
-from comfusion.plates.forceplates import plate_wrench, total_wrench
+from comfusion.plates import plate_wrench, total_wrench
 from comfusion.sim import simulate as sim_module
 from comfusion.sim.simulate import (
     GRAVITY,

@@ -553,24 +553,20 @@ def test_real_walk_is_more_dynamically_consistent_with_auto():
     path = SHARED / "data" / "bzoo_HC030A05_walk.c3d"
     if not path.exists():
         pytest.skip("../shared/data is absent (real trials from other labs)")
-    from comfusion.pipeline import Options, _fill_nan, _handover_weight, estimate
-    from comfusion.pipeline import _second_difference as second
+    from comfusion.pipeline import FusionInputs, Options, estimate, hand_over
     from comfusion.study.validate import dynamic_consistency
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DataWarning)
         est = estimate(path, Options(method="kinematic"))
     fs = est.point_rate_hz
-    kin, missing = _fill_nan(est.kin)
-    usable = est.wrench_complete & ~missing
-    acc = np.where(usable[:, None], est.acc, second(kin, fs))
-    acc = np.where(np.isfinite(acc), acc, 0.0)
-    cp = np.where(usable[:, None] & np.isfinite(est.cp), est.cp, kin)
-    weight = _handover_weight(usable, fs, False)[:, None]
+    inputs = FusionInputs.from_estimate(est)
     scores = {}
     for strategy in ("fixed", "auto"):
-        fused = fuse_auto(kin, acc, cp, fs, usable, (0, 0, 1), strategy=strategy).com
-        com = kin + weight * (fused - kin)
+        fused = fuse_auto(
+            inputs.kin, inputs.acc, inputs.cp, fs, inputs.usable, (0, 0, 1), strategy=strategy
+        ).com
+        com = hand_over(fused, inputs, causal=False)
         scores[strategy] = dynamic_consistency(
             com[:, 2], est.grf[:, 2], est.mass_kg, fs, est.wrench_complete
         )

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from comfusion.plates.central_axis import (
+from comfusion.plates import (
     central_axis_point,
     central_axis_projection,
     contact_mask,

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ComfusionError
+from ..results.contract import output_name, sidecar_path
 
 __all__ = [
-    "FORMATS",
     "Task",
     "TaskResult",
     "expand_inputs",
@@ -30,8 +30,6 @@ __all__ = [
     "run_tasks",
     "settings_fingerprint",
 ]
-
-FORMATS = {"csv": ".com.csv", "hdf5": ".com.h5", "c3d": ".com.c3d"}
 
 
 @dataclass(frozen=True)
@@ -120,10 +118,6 @@ def expand_inputs(inputs: Iterable[str]) -> list[tuple[Path, Path]]:
     return found
 
 
-def _output_name(relative: Path, fmt: str) -> Path:
-    return relative.with_name(relative.stem + FORMATS[fmt])
-
-
 def plan_tasks(
     trials: list[tuple[Path, Path]], output: str | None, fmt: str, options
 ) -> tuple[list[Task], Path | None]:
@@ -157,25 +151,20 @@ def plan_tasks(
     tasks = []
     for trial, relative in trials:
         if output is None:
-            destination = trial.with_name(trial.stem + FORMATS[fmt])
+            destination = trial.parent / output_name(trial.name, fmt)
         elif is_dir:
-            destination = Path(output) / _output_name(relative, fmt)
+            destination = Path(output) / output_name(relative, fmt)
         else:
             destination = Path(output)
         tasks.append(Task(trial, destination, fmt, options, fingerprint, fmt == "hdf5"))
     return tasks, None
 
 
-def provenance_path(output: Path) -> Path:
-    """Sidecar JSON recording how an output was made (settings, mass, source file hash)."""
-    return output.with_name(output.name + ".json")
-
-
 def is_up_to_date(task: Task) -> bool:
     """An output newer than its trial, made with the same settings fingerprint."""
     if task.output is None or not task.output.exists() or not task.trial.exists():
         return False
-    sidecar = provenance_path(task.output)
+    sidecar = sidecar_path(task.output)
     try:
         record = json.loads(sidecar.read_text())
     except (OSError, ValueError):
@@ -210,7 +199,7 @@ def process_task(task: Task) -> TaskResult:
     start = time.perf_counter()
     try:
         from ..pipeline import estimate
-        from ..results.export import csv_text, write_estimate
+        from ..results import csv_text, write_estimate
 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", DataWarning)

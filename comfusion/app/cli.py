@@ -96,51 +96,59 @@ def tables(name: str, sex: str, as_json: bool) -> None:
         click.echo(format_table(table), nl=False)
 
 
-@main.command()
+def _click_option(spec, hints, flag: str, help_text: str, choices=None) -> click.Option:
+    """A click option for one dataclass field: its type from the annotation (``X | None``
+    unwrapped), a flag for booleans, choices when given; unset options stay None."""
+    import typing
+
+    kinds = typing.get_args(hints[spec.name]) or (hints[spec.name],)
+    kind = next(k for k in kinds if k is not type(None))
+    if kind is bool:
+        return click.Option([f"{flag}/--no-{flag[2:]}", spec.name], default=None, help=help_text)
+    kind = click.Choice(list(choices)) if choices else kind
+    return click.Option([flag, spec.name], type=kind, default=None, help=help_text)
+
+
+def _run_params() -> list[click.Option]:
+    """One option per ``Options`` field, from the field's SettingInfo: flag, choices, unit, help
+    and default come from ``comfusion.options`` alone."""
+    import dataclasses
+    import typing
+
+    from ..options import Options, setting_info
+
+    hints = typing.get_type_hints(Options)
+    params = []
+    for spec in dataclasses.fields(Options):
+        info = setting_info(spec.name)
+        text = info.help + (f" [{info.unit}]" if info.unit else "")
+        if spec.default is not None and spec.default is not False and "[default" not in text:
+            text += f" [default: {spec.default}]"
+        params.append(_click_option(spec, hints, info.flag, text, info.choices))
+    return params
+
+
+class _LazyOptionsCommand(click.Command):
+    """A command whose options are built when first needed (from a dataclass), so that
+    ``comfusion --help`` does not import what they describe."""
+
+    def __init__(self, *args, params_factory, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._params_factory = params_factory
+        self._built = False
+
+    def get_params(self, ctx):
+        if not self._built:
+            self.params[:0] = self._params_factory()
+            self._built = True
+        return super().get_params(ctx)
+
+
+@main.command(cls=_LazyOptionsCommand, params_factory=_run_params)
 @click.argument("inputs", nargs=-1, required=True)
 @click.option("-o", "--output", help="Output file, DIR/ (one file per trial), or - (stdout).")
 @click.option(
     "--format", "fmt", type=click.Choice(["csv", "hdf5", "c3d"]), default="csv", show_default=True
-)
-@click.option("--mass", type=float, help="Body mass in kg (overrides every other source).")
-@click.option(
-    "--static", type=click.Path(dir_okay=False), help="Standing trial to weigh the subject on."
-)
-@click.option("--table", type=click.Choice(["dumas", "deleva"]), default="dumas", show_default=True)
-@click.option("--sex", type=click.Choice(["male", "female"]), default="male", show_default=True)
-@click.option("--markerset", help="Built-in marker set name or a marker-set TOML file.")
-@click.option(
-    "--hip", type=click.Choice(["harrington", "davis"]), default="harrington", show_default=True
-)
-@click.option(
-    "--method",
-    type=click.Choice(["complementary", "kalman", "masuya", "kinematic"]),
-    default="complementary",
-    show_default=True,
-)
-@click.option(
-    "--mode", type=click.Choice(["zero-phase", "causal"]), default="zero-phase", show_default=True
-)
-@click.option("--f1", type=float, default=4.0, show_default=True, help="Upper crossover, Hz.")
-@click.option("--f2", type=float, default=0.4, show_default=True, help="Lower crossover, Hz.")
-@click.option(
-    "--crossover",
-    type=click.Choice(["fixed", "auto"]),
-    default=None,
-    help="auto: crossovers chosen from the trial's error spectra [default: auto in zero-phase "
-    "mode, fixed (the paper's filter) in causal mode].",
-)
-@click.option("--flight-threshold", type=float, default=100.0, show_default=True, help="N.")
-@click.option(
-    "--zero",
-    default="auto",
-    show_default=True,
-    help="Plate zeroing: auto (detected unloaded periods), off, or START:END seconds.",
-)
-@click.option("--max-gap", type=int, default=10, show_default=True, help="Frames filled in gaps.")
-@click.option("--components", is_flag=True, help="Also output the three filtered contributions.")
-@click.option(
-    "--segments", is_flag=True, help="Also output each segment's CoM (its mass goes in the record)."
 )
 @click.option("--jobs", type=int, default=None, help="Worker processes [default: CPU count].")
 @click.option("--dask", "dask_address", help="Submit to a Dask scheduler at this address.")
@@ -148,16 +156,20 @@ def tables(name: str, sex: str, as_json: bool) -> None:
 @click.option("--quiet", is_flag=True, help="No progress bar and no per-trial lines.")
 @click.option("--log-json", type=click.Path(dir_okay=False), help="One JSON line per trial.")
 @_handles_errors
-def run(inputs, output, fmt, **settings) -> None:
+def run(inputs, output, fmt, jobs, dask_address, overwrite, quiet, log_json, **settings) -> None:
     """Estimate the centre of mass of C3D trials (files, folders, globs) and write the results.
 
     Exit status: 0 when every trial was done (or was up to date), 1 when some trial failed (the
     others are still written; a summary says which and why), 2 for a usage error.
     """
-    from .runner import run_command
+    from ..options import Options
+    from .runner import RunControls, run_command
 
-    status = run_command(inputs, output, fmt, **settings)
-    sys.exit(status)
+    options = Options(**{name: value for name, value in settings.items() if value is not None})
+    controls = RunControls(
+        jobs=jobs, dask_address=dask_address, overwrite=overwrite, quiet=quiet, log_json=log_json
+    )
+    sys.exit(run_command(inputs, output, fmt, options, controls))
 
 
 @main.command()
@@ -200,37 +212,13 @@ def _simulate_params() -> list[click.Option]:
                 if name.endswith(suffix):
                     name = name[: -len(suffix)]
                     break
-        flag = "--" + name.replace("_", "-")
         unit = spec.metadata.get("unit")
         text = spec.metadata.get("help", "") + (f" [{unit}]" if unit else "")
         text += (
             f" [default: {spec.default}]" if spec.default is not None else " [default: scenario]"
         )
-        kinds = typing.get_args(hints[spec.name]) or (hints[spec.name],)
-        kind = next(k for k in kinds if k is not type(None))
-        if kind is bool:
-            params.append(
-                click.Option([f"{flag}/--no-{flag[2:]}", spec.name], default=None, help=text)
-            )
-        else:
-            params.append(click.Option([flag, spec.name], type=kind, default=None, help=text))
+        params.append(_click_option(spec, hints, "--" + name.replace("_", "-"), text))
     return params
-
-
-class _LazyOptionsCommand(click.Command):
-    """A command whose options are built when first needed, so that importing the CLI (and
-    ``comfusion --help``) does not import the simulator and numpy."""
-
-    def __init__(self, *args, params_factory, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._params_factory = params_factory
-        self._built = False
-
-    def get_params(self, ctx):
-        if not self._built:
-            self.params[:0] = self._params_factory()
-            self._built = True
-        return super().get_params(ctx)
 
 
 @main.command(cls=_LazyOptionsCommand, params_factory=_simulate_params)

@@ -10,10 +10,19 @@ import math
 import numpy as np
 
 from ..body.markersets import markerset_coverage
+from ..errors import ComfusionError
 from ..io import read_trial
-from ..plates.forceplates import detect_unloaded, plate_wrench, total_wrench, vertical_axis
+from ..options import FLIGHT_THRESHOLD_N
+from ..plates.mass import mass_from_standing
+from ..plates.signals import plate_signals
+from ..plates.vertical import vertical_axis
+from ..plates.wrench import plate_wrench
+from ..plates.zeroing import detect_unloaded
 
 __all__ = ["describe_trial", "format_description"]
+
+# A trial loaded on this fraction of its frames is a standing (or treadmill) trial.
+_STANDING_FRACTION = 0.95
 
 
 def _finite_or_none(value: float | None, digits: int = 6) -> float | None:
@@ -48,17 +57,23 @@ def describe_trial(path: str) -> dict:
                 "unloaded_reading_n": _finite_or_none(offset, 3),
             }
         )
-    force = None
-    if wrenches:
-        force = sum(w.force for w in wrenches)
-    axis = vertical_axis(force)
+    axis = vertical_axis(sum(w.force for w in wrenches) if wrenches else None)
+    # the mass a standing or treadmill trial shows (loaded nearly all the time), from the same
+    # wrench and rule as `run --static` uses
     mass_from_plates = None
     if wrenches:
-        total = total_wrench(wrenches, trial.analog_rate_hz, axis.unit)
-        vertical = total.force @ axis.unit
-        loaded = vertical > 100.0
-        if loaded.mean() > 0.95:  # loaded nearly all the time: a standing or treadmill trial
-            mass_from_plates = float(np.nanmean(vertical) / 9.80665)
+        try:
+            signals = plate_signals(trial)
+        except ComfusionError:
+            signals = None
+        if signals is not None:
+            vertical = signals.force @ signals.up.unit
+            with np.errstate(invalid="ignore"):
+                standing = np.mean(vertical > FLIGHT_THRESHOLD_N) > _STANDING_FRACTION
+            if standing:
+                mass_from_plates = mass_from_standing(
+                    signals, FLIGHT_THRESHOLD_N, trial.point_rate_hz
+                )
     coverage = [
         {"name": c.name, "complete": c.complete, "missing": list(c.missing)}
         for c in markerset_coverage(trial.labels)

@@ -23,8 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .._shared.constants import GRAVITY
+from .._shared.files import atomic_path
 from ..errors import ComfusionError, DataWarning
-from ..results.export import CSV_COLUMNS, atomic_path
+from ..results.contract import CSV_COLUMNS, PROVENANCE_KEYS, sidecar_path
 
 __all__ = [
     "ReportSummary",
@@ -35,35 +37,10 @@ __all__ = [
     "summarize_trial",
 ]
 
-STANDARD_GRAVITY = 9.80665  # m/s², for the body-weight line of the force figure
 _VECTORS = ("com", "kin", "cp", "acc", "grf", "cop")
 _HDF5_DATASETS = ("frame", "time", *_VECTORS, "contact", "wrench_complete")
 _HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
-_PROVENANCE_KEYS = (
-    "comfusion_version",
-    "fingerprint",
-    "source",
-    "source_sha256",
-    "frames",
-    "mass_kg",
-    "mass_source",
-    "table",
-    "sex",
-    "markerset",
-    "method",
-    "mode",
-    "crossover",
-    "f1_hz",
-    "f2_hz",
-    "flight_threshold_n",
-    "zero",
-    "point_rate_hz",
-    "analog_rate_hz",
-    "vertical_axis",
-    "units",
-    "notes",
-)
 _AXIS_LABEL = re.compile(r"^\s*([+-]?)([xyz])\s*$", re.IGNORECASE)
 _AXIS_COLOURS = ("#1f77b4", "#2ca02c", "#d62728")  # x blue, y green, z red, as in the paper
 _INCOMPLETE_COLOUR = "#ff7f0e"
@@ -243,7 +220,7 @@ def _read_csv(path: Path) -> TrialResult:
 
 
 def _read_sidecar(path: Path) -> tuple[dict | None, str]:
-    sidecar = path.with_name(path.name + ".json")
+    sidecar = sidecar_path(path)
     if not sidecar.is_file():
         return None, f"settings unknown: no sidecar {sidecar.name}"
     try:
@@ -316,7 +293,7 @@ def _hdf5_settings(attributes) -> dict | None:
         record[key] = value
     if isinstance(record.get("notes"), str):
         record["notes"] = [line for line in record["notes"].split("\n") if line]
-    if not any(key in record for key in _PROVENANCE_KEYS if key != "units"):
+    if not any(key in record for key in PROVENANCE_KEYS if key != "units"):
         return None
     return record
 
@@ -690,7 +667,7 @@ def _figure_force(trial: TrialResult) -> bytes:
     mass = _mass(settings)
     if mass is not None:
         axis.axhline(
-            mass * STANDARD_GRAVITY,
+            mass * GRAVITY,
             color="#555555",
             linestyle=":",
             linewidth=1.0,

@@ -9,36 +9,25 @@ from __future__ import annotations
 import json
 import os
 import sys
+from dataclasses import dataclass
 
 import click
 
 from ..errors import ComfusionError
 from .batch import TaskResult, expand_inputs, is_up_to_date, plan_tasks, run_tasks
 
-__all__ = ["run_command"]
+__all__ = ["RunControls", "run_command"]
 
 
-def _options(settings: dict):
-    from ..pipeline import Options
+@dataclass(frozen=True)
+class RunControls:
+    """How ``comfusion run`` runs (not what it computes: that is ``Options``)."""
 
-    return Options(
-        method=settings["method"],
-        mode=settings["mode"],
-        f1_hz=settings["f1"],
-        f2_hz=settings["f2"],
-        crossover=settings["crossover"],
-        flight_threshold_n=settings["flight_threshold"],
-        mass_kg=settings["mass"],
-        static=settings["static"],
-        table=settings["table"],
-        sex=settings["sex"],
-        markerset=settings["markerset"],
-        hip=settings["hip"],
-        zero=settings["zero"],
-        max_gap_frames=settings["max_gap"],
-        components=settings["components"],
-        segments=settings["segments"],
-    )
+    jobs: int | None = None  # worker processes; None: the CPU count
+    dask_address: str | None = None
+    overwrite: bool = False
+    quiet: bool = False
+    log_json: str | None = None
 
 
 def _line(result: TaskResult) -> str:
@@ -54,20 +43,20 @@ def _line(result: TaskResult) -> str:
     )
 
 
-def run_command(inputs, output, fmt, **settings) -> int:
-    """Run the trials; returns the exit status (0 all done or up to date, 1 some failed)."""
-    options = _options(settings)
+def run_command(inputs, output, fmt: str, options, controls: RunControls) -> int:
+    """Run the trials with ``options`` (``comfusion.options.Options``); returns the exit status
+    (0 all done or up to date, 1 some failed)."""
     trials = expand_inputs(inputs)
     if not trials:
         raise ComfusionError("no C3D trials found in " + " ".join(inputs))
     tasks, study = plan_tasks(trials, output, fmt, options)
-    quiet = settings["quiet"]
-    jobs = settings["jobs"] or os.cpu_count() or 1
-    log = open(settings["log_json"], "a") if settings["log_json"] else None  # noqa: SIM115
+    quiet = controls.quiet
+    jobs = controls.jobs or os.cpu_count() or 1
+    log = open(controls.log_json, "a") if controls.log_json else None  # noqa: SIM115
     results: list[TaskResult] = []
     to_run = []
     for task in tasks:
-        if not settings["overwrite"] and is_up_to_date(task):
+        if not controls.overwrite and is_up_to_date(task):
             results.append(TaskResult(str(task.trial), "skipped", output=str(task.output)))
         else:
             to_run.append(task)
@@ -105,14 +94,14 @@ def run_command(inputs, output, fmt, **settings) -> int:
     try:
         if bar is not None:
             with bar:
-                run_tasks(to_run, jobs, on_result, settings["dask_address"])
+                run_tasks(to_run, jobs, on_result, controls.dask_address)
         else:
-            run_tasks(to_run, jobs, on_result, settings["dask_address"])
+            run_tasks(to_run, jobs, on_result, controls.dask_address)
     finally:
         if study is not None and study_estimates:
-            from ..results.export import write_hdf5
+            from ..results import write_hdf5
 
-            write_hdf5(study_estimates, study, fresh=settings["overwrite"])
+            write_hdf5(study_estimates, study, fresh=controls.overwrite)
         if log:
             log.close()
     failed = [r for r in results if r.status == "failed"]

@@ -244,8 +244,9 @@ def run_case(
     import warnings
     from pathlib import Path
 
+    from .._shared.constants import GRAVITY
     from ..errors import DataWarning
-    from ..pipeline import GRAVITY, Options, estimate
+    from ..pipeline import Options, estimate
     from ..sim.simulate import SimulationConfig, simulate, write_simulation
 
     path = Path(workdir) / f"{scenario}_seed{seed}.c3d"
@@ -262,8 +263,7 @@ def run_case(
         error = result.com - truth[: result.n_frames]
         errors[name] = error
         complete_errors[name] = np.where(result.wrench_complete[:, None], error, np.nan)
-        up = "xyz".index(result.vertical_axis[1])
-        sign = -1.0 if result.vertical_axis[0] == "-" else 1.0
+        up, sign = result.vertical_axis.index, result.vertical_axis.sign
         flights[name] = mid_flight_acceleration_error(
             sign * result.com[:, up], fs, result.contact, GRAVITY, result.wrench_complete
         )

@@ -1,0 +1,101 @@
+"""The output contract in one place: CSV columns and decimals, HDF5 datasets and units, the
+provenance record's keys, output and sidecar naming.
+
+Lab scripts and the project's own readers depend on these; the writers (:mod:`.csv_writer`,
+:mod:`.hdf5_writer`, :mod:`.c3d_writer`, :mod:`.provenance`) and the readers (:mod:`.readers`)
+take them from here and nowhere else. Values are SI: m, s, m/s², N.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from ..options import Options, setting_info
+
+__all__ = [
+    "CSV_COLUMNS",
+    "DECIMALS",
+    "FORMATS",
+    "HDF5_DATASETS",
+    "HDF5_VECTORS",
+    "OUTPUT_SUFFIXES",
+    "PROVENANCE_KEYS",
+    "UNITS",
+    "VECTORS",
+    "output_name",
+    "result_label",
+    "sidecar_path",
+]
+
+# The per-frame vectors of the contract, each written as _x, _y, _z columns.
+VECTORS = ("com", "kin", "cp", "acc", "grf", "cop")
+CSV_COLUMNS = [
+    "frame",
+    "time",
+    *(f"{name}_{axis}" for name in VECTORS for axis in "xyz"),
+    "contact",
+    "wrench_complete",
+]
+# Units of every dataset and column family.
+UNITS = {
+    "frame": "1",
+    "time": "s",
+    "com": "m",
+    "kin": "m",
+    "cp": "m",
+    "cop": "m",
+    "acc": "m/s^2",
+    "grf": "N",
+}
+# Decimals per quantity in the CSV: 1 µm for positions, 1e-5 m/s² for accelerations, 1 mN for
+# forces ("part": the filtered contributions of --components).
+DECIMALS = {"time": 6, "com": 6, "kin": 6, "cp": 6, "cop": 6, "acc": 5, "grf": 3, "part": 6}
+# HDF5: one group per trial holding these datasets (vectors N x 3, masks int8).
+HDF5_VECTORS = ("time", *VECTORS)
+HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete")
+# `comfusion run` writes <trial stem><suffix> per trial.
+OUTPUT_SUFFIXES = {"csv": ".com.csv", "hdf5": ".com.h5", "c3d": ".com.c3d"}
+FORMATS = tuple(OUTPUT_SUFFIXES)
+
+# The provenance record (a CSV's or C3D's sidecar, an HDF5 group's attributes), in this order:
+# what the result is and where it came from, the settings of the run (Options fields with a
+# provenance key), what the run decided, units and notes.
+_IDENTITY_KEYS = ("comfusion_version", "fingerprint", "source", "source_sha256", "frames")
+_DECIDED_KEYS = (
+    "mass_kg",
+    "mass_source",
+    "markerset",
+    "crossovers_hz",
+    "point_rate_hz",
+    "analog_rate_hz",
+    "vertical_axis",
+    "segment_mass_kg",
+)
+_SETTING_KEYS = tuple(
+    info.record
+    for spec in dataclasses.fields(Options)
+    if (info := setting_info(spec.name)).record is not None
+)
+PROVENANCE_KEYS = (*_IDENTITY_KEYS, *_SETTING_KEYS, *_DECIDED_KEYS, "units", "notes")
+
+
+def sidecar_path(output: str | Path) -> Path:
+    """The provenance sidecar of a CSV or C3D output: ``<output>.json``."""
+    output = Path(output)
+    return output.with_name(output.name + ".json")
+
+
+def output_name(trial_name: str | Path, fmt: str) -> Path:
+    """The output file name for a trial file name (or relative path) in format ``fmt``."""
+    trial_name = Path(trial_name)
+    return trial_name.with_name(trial_name.stem + OUTPUT_SUFFIXES[fmt])
+
+
+def result_label(output: str | Path) -> str:
+    """The trial name a result file stands for (``walk.com.csv`` -> ``walk``)."""
+    name = Path(output).name
+    for suffix in OUTPUT_SUFFIXES.values():
+        if name.endswith(suffix):
+            return name[: -len(suffix)]
+    return Path(name).stem

@@ -1,0 +1,34 @@
+"""One trial's result in the format asked for, with its provenance: the writers' front door."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import ComfusionError
+from ..pipeline import Estimate
+from .c3d_writer import write_c3d_copy
+from .contract import FORMATS
+from .csv_writer import write_csv
+from .hdf5_writer import write_hdf5
+from .provenance import provenance, write_sidecar
+
+__all__ = ["write_estimate"]
+
+
+def write_estimate(estimate: Estimate, output: str | Path | None, fmt: str, fingerprint: str):
+    """Write one trial's result in ``fmt`` (csv, hdf5 or c3d) to ``output`` (None: the CSV to
+    stdout), with its provenance record (a sidecar for csv and c3d, attributes for hdf5)."""
+    if output is None:
+        write_csv(estimate, "-")
+        return
+    output = Path(output)
+    if fmt == "csv":
+        write_csv(estimate, output)
+    elif fmt == "c3d":
+        write_c3d_copy(estimate, output)
+    elif fmt == "hdf5":
+        write_hdf5([(estimate, fingerprint)], output, fresh=True)
+        return
+    else:
+        raise ComfusionError(f"unknown output format {fmt!r} (choose from {', '.join(FORMATS)})")
+    write_sidecar(output, provenance(estimate, fingerprint))
