@@ -1,4 +1,4 @@
-"""Benchmarks of comfusion (issue #7 part 1): time as a ratio to the bare ezc3d read, batch
+"""Benchmarks of comfusion: time as a ratio to the bare ezc3d read, batch
 throughput, peak memory versus trial length and the CLI start-up time.
 
 Every trial is simulated here with ``comfusion.sim.simulate`` (treadmill walking with two plates,

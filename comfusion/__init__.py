@@ -3,13 +3,44 @@
 Fuses the geometric CoM of marker kinematics with force-plate dynamics (the complementary filter of
 Carpentier et al. 2015, and Kalman alternatives). Everything inside is SI (m, s, N, kg) in the lab
 frame of the C3D file; units are converted only by the readers and writers.
+
+The library API (the names below; each is imported on first use, so ``import comfusion`` is
+instant)::
+
+    import comfusion
+    trial = comfusion.read_trial("walk.c3d")              # a Trial: markers in m, plates in SI
+    result = comfusion.estimate(trial, comfusion.Options(method="complementary"))
+    comfusion.write_csv(result, "walk.com.csv")           # the output contract
+    table = comfusion.estimate_table(result)              # the same columns as a DataFrame
+
+Lower layers live in the subpackages, left to right along the data flow: ``io``, ``body``,
+``plates``, ``fusion``, ``pipeline``, ``results``, ``sim``, ``study``, ``app``.
 """
 
 from importlib.metadata import PackageNotFoundError, version
+
+from ._shared.lazy import lazy_exports
 
 try:
     __version__ = version("comfusion")
 except PackageNotFoundError:  # running from a source tree that was never installed
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__"]
+_EXPORTS = {
+    "ComfusionError": ".errors",
+    "DataWarning": ".errors",
+    "Options": ".options",
+    "Trial": ".io",
+    "read_trial": ".io",
+    "Estimate": ".pipeline",
+    "estimate": ".pipeline",
+    "estimate_trial": ".pipeline",
+    "write_csv": ".results",
+    "write_hdf5": ".results",
+    "write_c3d_copy": ".results",
+    "write_estimate": ".results",
+    "estimate_table": ".results",
+    "provenance": ".results",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = ["__version__", *sorted(_EXPORTS)]

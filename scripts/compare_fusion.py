@@ -1,5 +1,5 @@
-"""Evidence for issue #8: the fixed paper filter against the data-driven fusion (``--crossover
-auto``), the Kalman methods and kinematics, on simulated trials with truth and on the real trials.
+"""Evidence for the data-driven fusion: the fixed paper filter against ``--crossover auto``,
+the Kalman methods and kinematics, on simulated trials with truth and on the real trials.
 
 Simulated (every scenario, seeds 1..N): RMSE and MAME per axis (mm), the error RMS below 0.4 Hz,
 0.4-4 Hz and above 4 Hz, the mid-flight vertical-acceleration error (% g) on trials with flight,

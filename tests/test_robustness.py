@@ -1,4 +1,4 @@
-"""Numerical robustness (issue #7 part 4): a ten-minute trial in bounded memory, analog and point
+"""Numerical robustness: a ten-minute trial in bounded memory, analog and point
 rates that are not whole multiples, plates that saturate, and a trial that starts in flight.
 
 Trials come from ``comfusion.sim.simulate``; long and cut trials are derived from a short simulation

@@ -58,7 +58,7 @@ class Wrench:
     """Total contact wrench on the subject, lab frame, ``n`` samples at ``rate_hz``.
 
     ``force`` f = sum f_i (N) and ``moment`` tau = sum (c_i x f_i + m_i) about the lab origin
-    (N·m), as design.md and eq. (5) of the paper define them. ``cop`` is the combined centre of
+    (N·m), as eq. (5) of the paper defines them. ``cop`` is the combined centre of
     pressure (m, NaN without load). ``plate_force`` keeps each plate's force (n, P, 3) for reports.
     """
 
