@@ -16,14 +16,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from comfusion.body.markersets import load_markerset
-from comfusion.body.model import (
+from comfusion.body import (
     DEFAULT_MARKER_DIAMETER_M,
     chord_joint_centre,
     compute_kinematic_com,
     fill_gaps,
     hat_parameters,
     hip_joint_centres,
+    load_markerset,
+    load_table,
     lumbar_joint_centre,
     pelvis_axes,
     segment_com,
@@ -31,7 +32,6 @@ from comfusion.body.model import (
     segment_mass_fractions,
     whole_body_com,
 )
-from comfusion.body.tables import load_table
 from comfusion.errors import ComfusionError, DataWarning
 from comfusion.io.trial import SubjectInfo, Trial, read_trial
 
@@ -58,7 +58,7 @@ MEASUREMENTS = {
 
 
 # ------------------------------------------------------------------------------------------
-# geometry helpers (independent of comfusion.body.model)
+# geometry helpers (independent of comfusion.body)
 
 
 def unit(v):
@@ -96,7 +96,7 @@ def build_body(pose: float = 0.0) -> tuple[dict[str, np.ndarray], dict[str, np.n
 
     ``pose`` (about -1..1) bends the joints so that frames differ. Returns (markers, centres),
     each (3,) m. Centres defined by regressions (HJC, LJC, CJC, WJC) are computed here from the
-    published formulas, independently of comfusion.body.model.
+    published formulas, independently of comfusion.body.
     """
     m, c = {}, {}
     # Pelvis with a 12 degree anterior tilt and a little rotation.
@@ -453,7 +453,7 @@ def dumas_truth(p, frames, table):
 def test_dumas_geometry_returns_the_exact_segment_and_whole_body_coms(seed, sex):
     p, frames = skeleton(seed)
     table = load_table("dumas", sex)
-    geometry = segment_geometry(p, table="dumas", sex=sex, model="full")
+    geometry = segment_geometry(p, table, model="full")
     coms, masses = dumas_truth(p, frames, table)
     assert set(geometry) == set(coms)
     for name, g in geometry.items():
@@ -461,7 +461,7 @@ def test_dumas_geometry_returns_the_exact_segment_and_whole_body_coms(seed, sex)
         np.testing.assert_allclose(segment_com(g, table)[0], coms[name], atol=1e-12)
     names = tuple(geometry)
     per_segment = np.stack([segment_com(geometry[n], table) for n in names], axis=1)
-    wbc = whole_body_com(per_segment, segment_mass_fractions(names, "dumas", sex))
+    wbc = whole_body_com(per_segment, segment_mass_fractions(names, table))
     expected = sum(masses[n] * coms[n] for n in names) / sum(masses.values())
     np.testing.assert_allclose(wbc[0], expected, atol=1e-12)
 
@@ -471,7 +471,7 @@ def test_de_leva_geometry_returns_the_exact_segment_and_whole_body_coms(seed):
     p, _ = skeleton(seed)
     table = load_table("deleva", "male")
     r = 0.005
-    geometry = segment_geometry(p, table="deleva", model="full", marker_radius_m=r)
+    geometry = segment_geometry(p, table, model="full", marker_radius_m=r)
     q = {k: v[0] for k, v in p.items()}
     ends = {"head_neck": (q["HV"], q["CERV"]), "trunk": (q["SUP"], mid(q["LHJC"], q["RHJC"]))}
     for s in "LR":
@@ -507,7 +507,7 @@ def test_de_leva_geometry_returns_the_exact_segment_and_whole_body_coms(seed):
         weighted = weighted + row.mass_fraction * expected
     names = tuple(geometry)
     per_segment = np.stack([segment_com(geometry[n], table) for n in names], axis=1)
-    wbc = whole_body_com(per_segment, segment_mass_fractions(names, "deleva"))
+    wbc = whole_body_com(per_segment, segment_mass_fractions(names, table))
     np.testing.assert_allclose(wbc[0], weighted / total, atol=1e-12)
 
 
@@ -517,7 +517,7 @@ def test_hat_parameters_equal_the_full_body_in_the_neutral_posture(table, sex):
     """The HAT's CoM is that of head, trunk and arms stacked with the table's mean lengths, as
     the full-body pipeline computes it for that posture (independent code paths)."""
     tab = load_table(table, sex)
-    hat = hat_parameters(table, sex)
+    hat = hat_parameters(tab)
     rows = (
         ("head_neck", "torso", "arm", "forearm", "hand")
         if table == "dumas"
@@ -555,12 +555,12 @@ def test_hat_parameters_equal_the_full_body_in_the_neutral_posture(table, sex):
         p[s + "HND"] = p[s + "WJC"] - length["hand"] * up
         p[s + "ELB"] = p[s + "EJC"] + sign * 0.03 * right
         p[s + "WRA"], p[s + "WRB"] = p[s + "WJC"] + sign * right, p[s + "WJC"] - sign * right
-    geometry = segment_geometry(p, table=table, sex=sex, model="full")
+    geometry = segment_geometry(p, tab, model="full")
     parts = [
         k for k in geometry if k not in ("pelvis",) and not k.startswith(("thigh", "leg", "foot"))
     ]
     coms = np.stack([segment_com(geometry[k], tab) for k in parts], axis=1)
-    composed = whole_body_com(coms, segment_mass_fractions(parts, table, sex))[0]
+    composed = whole_body_com(coms, segment_mass_fractions(parts, tab))[0]
     expected = base[0] + np.asarray(hat.com_fraction) * hat.reference_length_m
     np.testing.assert_allclose(composed, expected, atol=1e-12)
 
@@ -817,7 +817,7 @@ def test_option_errors():
     with pytest.raises(ComfusionError, match="hip rule 'harrington' is not supported"):
         compute_kinematic_com(trial, markerset=davis_only)
     with pytest.raises(ComfusionError, match="segment geometry needs the points"):
-        segment_geometry({"LASI": np.zeros((1, 3))})
+        segment_geometry({"LASI": np.zeros((1, 3))}, load_table("dumas"))
 
 
 def test_fallbacks_are_named_in_the_notes():

@@ -26,7 +26,9 @@ Labels match exactly, else ignoring a ``Subject:`` prefix and letter case. Among
 that carry the same label (and no ``#n``), the body model takes the one with the fewest gaps.
 
 Landmark names are the Vicon Plug-in Gait labels (see :data:`LANDMARKS`), plus medial knee and
-ankle markers for the ``midpoint`` rules.
+ankle markers for the ``midpoint`` rules. No units or frames: a marker set is labels and rules.
+
+May import: the standard library, :mod:`.tables` (the packaged data folder), ``comfusion.errors``.
 """
 
 from __future__ import annotations

@@ -9,6 +9,9 @@ Frames. Dumas rows are given in the segment coordinate system (SCS) of the right
 Y superior/longitudinal (distal towards proximal), Z to the right, origin at ``proximal``. de Leva
 rows carry a single CoM fraction along the line from ``proximal`` to ``distal``; their radii map
 to (X = sagittal, Y = longitudinal, Z = transverse) axes and their products are zero.
+
+May import: numpy, the standard library, ``comfusion.errors`` (no other module of
+:mod:`comfusion.body`: every other one may import this).
 """
 
 from __future__ import annotations
