@@ -111,7 +111,7 @@ class Estimate:
 def kinematic_com(trial: Trial, options: Options, up: VerticalAxis | None = None):
     """The body model's CoM with the run's settings (``comfusion.body.KinematicCoM``); the
     vertical detected from the plates (``up``) orients the upright HAT of lower-body sets."""
-    from .body.model import compute_kinematic_com
+    from .body import compute_kinematic_com
 
     return compute_kinematic_com(
         trial,

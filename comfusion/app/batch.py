@@ -292,11 +292,27 @@ def _time_limit(task: Task) -> float:
     return TASK_TIMEOUT_BASE_S + TASK_TIMEOUT_PER_MB_S * size_mb
 
 
-def _run_in_pool(tasks: list[Task], jobs: int, on_result, worker) -> None:
-    import collections
+# What a worker imports to process a trial: loaded once in the fork server, so that every
+# worker forked from it starts with them (a batch then pays the imports once, not per worker).
+_WORKER_MODULES = ["comfusion.app.batch", "comfusion.pipeline", "comfusion.results.writers"]
+
+
+def _worker_context():
+    """The multiprocessing context of the workers: a fork server that has imported what a
+    worker needs (spawn on Windows, which has no fork)."""
     import multiprocessing
 
-    context = multiprocessing.get_context("spawn" if os.name == "nt" else "forkserver")
+    if os.name == "nt":
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(_WORKER_MODULES)
+    return context
+
+
+def _run_in_pool(tasks: list[Task], jobs: int, on_result, worker) -> None:
+    import collections
+
+    context = _worker_context()
     queue = collections.deque(tasks)
     while queue:
         suspects: list[Task] = []
