@@ -17,14 +17,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from comfusion.app.report import (
-    ReportSummary,
-    TrialResult,
-    build_report,
-    load_results,
-    summarize_trial,
-)
+from comfusion.app.report import ReportSummary, build_report, summarize_trial
 from comfusion.errors import ComfusionError, DataWarning
+from comfusion.results.readers import TrialResult, load_results
 
 # The contract's header, spelled out here so that the test checks the contract, not the code.
 CONTRACT = [

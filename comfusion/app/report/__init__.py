@@ -1,0 +1,20 @@
+"""The lab report: one self-contained HTML file made from the result files of ``comfusion run``.
+
+The report reads only what the output contract promises (the CSV with its ``<csv>.json``
+provenance sidecar, HDF5 files with one group per trial and the provenance as attributes), never the
+pipeline, so it can be made anywhere from the files alone. Figures are drawn with matplotlib (an
+optional extra, ``comfusion[report]``) on the Agg canvas and embedded as base64 PNG; the CSS is
+inline; the file is written atomically.
+
+Modules, along the way a report is made: reading the result files is the output contract's
+(:mod:`comfusion.results.readers`: ``TrialResult``, ``load_results``); ``summary`` (the summary
+numbers of a trial: ``TrialSummary``, ``summarize_trial``); ``figures`` (matplotlib figures, PNG
+encoding, shading of flight and wrench-incomplete frames); ``html`` (settings block, tables,
+sections, CSS, ``build_report``). Imports ``comfusion.results`` and ``comfusion._shared``; nothing
+of the pipeline.
+"""
+
+from .html import ReportSummary, build_report
+from .summary import TrialSummary, summarize_trial
+
+__all__ = ["ReportSummary", "TrialSummary", "build_report", "summarize_trial"]
