@@ -101,6 +101,16 @@ def _shade(axis, mask: np.ndarray, time: np.ndarray, colour: str, alpha: float, 
     return bool(spans)
 
 
+def _shade_contact(axis, trial: TrialResult) -> list:
+    """Shade the flight frames (no contact, the wrench complete) and the wrench-incomplete frames
+    in contact; the legend handles of the shadings drawn."""
+    flight = _shade(axis, ~trial.contact & trial.wrench_complete, trial.time, _FLIGHT_COLOUR, 0.25)
+    incomplete = _shade(
+        axis, ~trial.wrench_complete & trial.contact, trial.time, _INCOMPLETE_COLOUR, 0.22
+    )
+    return _shade_handles(incomplete, flight)
+
+
 def _shade_handles(incomplete: bool, flight: bool) -> list:
     from matplotlib.patches import Patch
 
@@ -149,6 +159,15 @@ def _figure_com_cop(trial: TrialResult) -> bytes:
     if spread[1] > spread[0]:
         first, second = second, first
     figure, (plane, distance_axis) = _new_figure(8.0, 6.4, rows=2, height_ratios=[1.2, 1.0])
+    _plane_panel(plane, trial, first, second)
+    _distance_panel(distance_axis, trial, first, second)
+    figure.suptitle(f"{trial.label}: centre of mass and centre of pressure", fontsize=11)
+    return _png(figure)
+
+
+def _plane_panel(plane, trial: TrialResult, first: int, second: int) -> None:
+    """The CoP, kin CoM and fused CoM paths on the lab axes ``first`` (abscissa) and ``second``,
+    the fused CoM's first known point marked."""
     plane.plot(
         trial.cop[:, first], trial.cop[:, second], "-", color="#9467bd", linewidth=0.8, label="CoP"
     )
@@ -184,14 +203,12 @@ def _figure_com_cop(trial: TrialResult) -> bytes:
     plane.grid(True, linewidth=0.4, alpha=0.5)
     plane.legend(loc="best", fontsize=8, framealpha=0.8)
 
+
+def _distance_panel(axis, trial: TrialResult, first: int, second: int) -> None:
+    """The horizontal fused CoM-CoP distance against time, flight and wrench-incomplete shaded."""
     gap = trial.com[:, [first, second]] - trial.cop[:, [first, second]]
-    flight = _shade(
-        distance_axis, ~trial.contact & trial.wrench_complete, trial.time, _FLIGHT_COLOUR, 0.25
-    )
-    incomplete = _shade(
-        distance_axis, ~trial.wrench_complete & trial.contact, trial.time, _INCOMPLETE_COLOUR, 0.22
-    )
-    distance_axis.plot(
+    shading = _shade_contact(axis, trial)
+    axis.plot(
         trial.time,
         np.linalg.norm(gap, axis=1),
         "-",
@@ -199,25 +216,18 @@ def _figure_com_cop(trial: TrialResult) -> bytes:
         linewidth=1.2,
         label="|CoM − CoP| horizontal",
     )
-    distance_axis.set_xlabel("time (s)")
-    distance_axis.set_ylabel("horizontal CoM–CoP distance (m)")
-    distance_axis.grid(True, linewidth=0.4, alpha=0.5)
-    handles, _ = distance_axis.get_legend_handles_labels()
-    distance_axis.legend(
-        handles=handles + _shade_handles(incomplete, flight), loc="best", fontsize=8, framealpha=0.8
-    )
-    figure.suptitle(f"{trial.label}: centre of mass and centre of pressure", fontsize=11)
-    return _png(figure)
+    axis.set_xlabel("time (s)")
+    axis.set_ylabel("horizontal CoM–CoP distance (m)")
+    axis.grid(True, linewidth=0.4, alpha=0.5)
+    handles, _ = axis.get_legend_handles_labels()
+    axis.legend(handles=handles + shading, loc="best", fontsize=8, framealpha=0.8)
 
 
 def _figure_force(trial: TrialResult) -> bytes:
     """Vertical GRF and |GRF| against time, contact/flight and wrench-incomplete shading."""
     up, sign = trial.vertical_axis.index, trial.vertical_axis.sign
     figure, (axis,) = _new_figure(8.0, 3.8)
-    flight = _shade(axis, ~trial.contact & trial.wrench_complete, trial.time, _FLIGHT_COLOUR, 0.25)
-    incomplete = _shade(
-        axis, ~trial.wrench_complete & trial.contact, trial.time, _INCOMPLETE_COLOUR, 0.22
-    )
+    shading = _shade_contact(axis, trial)
     axis.plot(
         trial.time,
         np.linalg.norm(trial.grf, axis=1),
@@ -259,7 +269,7 @@ def _figure_force(trial: TrialResult) -> bytes:
     axis.grid(True, linewidth=0.4, alpha=0.5)
     handles, _ = axis.get_legend_handles_labels()
     axis.legend(
-        handles=handles + _shade_handles(incomplete, flight),
+        handles=handles + shading,
         loc="best",
         fontsize=8,
         framealpha=0.8,

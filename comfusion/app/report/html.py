@@ -145,6 +145,31 @@ def _display(value) -> str:
     return str(value)
 
 
+# The settings table shows these provenance keys first, in this order, then the others sorted by
+# name; mass, notes and units have their own lines.
+_SETTINGS_FIRST = (
+    "method",
+    "mode",
+    "f1_hz",
+    "f2_hz",
+    "crossover",
+    "table",
+    "sex",
+    "markerset",
+    "flight_threshold_n",
+    "zero",
+    "vertical_axis",
+    "point_rate_hz",
+    "analog_rate_hz",
+    "comfusion_version",
+    "fingerprint",
+    "source",
+    "source_sha256",
+    "frames",
+)
+_SETTINGS_OWN_LINES = {"mass_kg", "mass_source", "notes", "units"}
+
+
 def _settings_block(trial: TrialResult) -> str:
     if trial.settings is None:
         return (
@@ -157,29 +182,8 @@ def _settings_block(trial: TrialResult) -> str:
     source = settings.get("mass_source")
     if source:
         mass_text += f" (from {source})"
-    first = [
-        "method",
-        "mode",
-        "f1_hz",
-        "f2_hz",
-        "crossover",
-        "table",
-        "sex",
-        "markerset",
-        "flight_threshold_n",
-        "zero",
-        "vertical_axis",
-        "point_rate_hz",
-        "analog_rate_hz",
-        "comfusion_version",
-        "fingerprint",
-        "source",
-        "source_sha256",
-        "frames",
-    ]
-    skip = {"mass_kg", "mass_source", "notes", "units"}
-    keys = [k for k in first if k in settings] + sorted(
-        k for k in settings if k not in first and k not in skip
+    keys = [k for k in _SETTINGS_FIRST if k in settings] + sorted(
+        k for k in settings if k not in _SETTINGS_FIRST and k not in _SETTINGS_OWN_LINES
     )
     rows = [f'<tr><th>mass used</th><td data-key="mass">{html.escape(mass_text)}</td></tr>']
     rows += [
@@ -221,6 +225,41 @@ def _trial_section(index: int, trial: TrialResult, summary: TrialSummary) -> tup
     return body, len(figures)
 
 
+def _document(
+    trials: Sequence[TrialResult],
+    summaries: Sequence[TrialSummary],
+    sections: Sequence[str],
+    title: str | None,
+) -> str:
+    """The whole HTML document: head with the inline CSS, heading and provenance line, the study
+    table (with several trials), then the trial sections."""
+    from ... import __version__
+
+    heading = title or (
+        f"comfusion report: {trials[0].label}"
+        if len(trials) == 1
+        else f"comfusion report: {len(trials)} trials"
+    )
+    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    study = (
+        f"<h2>Study summary</h2>{_study_table(summaries, trials)}"
+        "<p class=meta>Excursion: range of the fused CoM per lab axis. Speed: norm of the fused "
+        "CoM's mean horizontal velocity. Percentages of all frames.</p>"
+        if len(trials) > 1
+        else ""
+    )
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>{html.escape(heading)}</title><style>{_CSS}</style></head><body>"
+        f"<h1>{html.escape(heading)}</h1>"
+        f'<p class="meta">Made by comfusion {html.escape(__version__)} on {stamp} from '
+        f"{len(trials)} trial{'s' if len(trials) != 1 else ''}. Positions in metres in the lab "
+        "frame; fused = complementary/Kalman estimate, kin = geometric CoM from the markers.</p>"
+        f"{study}{''.join(sections)}</body></html>\n"
+    )
+
+
 def build_report(
     inputs: list[str | Path], output: str | Path, *, title: str | None = None
 ) -> ReportSummary:
@@ -246,31 +285,7 @@ def build_report(
         section, count = _trial_section(index, trial, summary)
         sections.append(section)
         n_figures += count
-    from ... import __version__
-
-    heading = title or (
-        f"comfusion report: {trials[0].label}"
-        if len(trials) == 1
-        else f"comfusion report: {len(trials)} trials"
-    )
-    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    study = (
-        f"<h2>Study summary</h2>{_study_table(summaries, trials)}"
-        "<p class=meta>Excursion: range of the fused CoM per lab axis. Speed: norm of the fused "
-        "CoM's mean horizontal velocity. Percentages of all frames.</p>"
-        if len(trials) > 1
-        else ""
-    )
-    document = (
-        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-        '<meta name="viewport" content="width=device-width, initial-scale=1">'
-        f"<title>{html.escape(heading)}</title><style>{_CSS}</style></head><body>"
-        f"<h1>{html.escape(heading)}</h1>"
-        f'<p class="meta">Made by comfusion {html.escape(__version__)} on {stamp} from '
-        f"{len(trials)} trial{'s' if len(trials) != 1 else ''}. Positions in metres in the lab "
-        "frame; fused = complementary/Kalman estimate, kin = geometric CoM from the markers.</p>"
-        f"{study}{''.join(sections)}</body></html>\n"
-    )
+    document = _document(trials, summaries, sections, title)
     with atomic_path(output, suffix=".html.part") as temporary:
         temporary.write_text(document, encoding="utf-8")
     return ReportSummary(
