@@ -93,7 +93,7 @@ elif mode == "numpy":
     base = peak_mb()
     numpy_read(trial)
 else:
-    import comfusion.body.model, comfusion.fusion.complementary, comfusion.fusion.kalman
+    import comfusion.body.model, comfusion.fusion
     from comfusion.results.export import write_estimate
     from comfusion.pipeline import estimate
     base = peak_mb()
@@ -149,7 +149,7 @@ def stage_times(path: Path, out_dir: Path, repeats: int) -> dict[str, float]:
     """Seconds per stage (best of ``repeats``) of one trial, in one process."""
     import ezc3d
 
-    from comfusion.fusion.complementary import fuse_zero_phase
+    from comfusion.fusion import fuse_zero_phase
     from comfusion.io.trial import read_trial
     from comfusion.pipeline import Options, estimate, estimate_trial, kinematic_com, plate_signals
     from comfusion.results.export import write_estimate

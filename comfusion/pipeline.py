@@ -458,7 +458,7 @@ def _fuse(method, options, kin, kin_raw, acc, cp, signals, contact, complete, fs
     Returns (com, components or None, crossovers (3, 2) Hz or None, notes)."""
     if method == "complementary":
         if options.crossover == "auto":
-            from .fusion.spectral import fuse_auto
+            from .fusion import fuse_auto
 
             auto = fuse_auto(
                 kin,
@@ -474,7 +474,7 @@ def _fuse(method, options, kin, kin_raw, acc, cp, signals, contact, complete, fs
             )
             parts = {"kin_part": auto.kin_part, "acc_part": auto.acc_part, "cp_part": auto.cp_part}
             return auto.com, parts, _lab_axes_crossovers(auto, signals.up.unit), list(auto.notes)
-        from .fusion.complementary import fuse_causal, fuse_zero_phase
+        from .fusion import fuse_causal, fuse_zero_phase
 
         fuse = fuse_causal if options.mode == "causal" else fuse_zero_phase
         result = fuse(kin, acc, cp, fs, f1=options.f1_hz, f2=options.f2_hz)
@@ -485,7 +485,7 @@ def _fuse(method, options, kin, kin_raw, acc, cp, signals, contact, complete, fs
         }
         fixed = np.tile([options.f1_hz, options.f2_hz], (3, 1))
         return result.com, parts, fixed, []
-    from .fusion.kalman import classical_kalman, masuya_kalman
+    from .fusion import classical_kalman, masuya_kalman
 
     smooth = options.mode == "zero-phase"
     kin = kin_raw  # the Kalman filters bridge gaps themselves

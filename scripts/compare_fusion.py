@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.fusion.spectral import fuse_auto
+from comfusion.fusion import fuse_auto
 from comfusion.pipeline import (
     GRAVITY,
     Options,
@@ -38,7 +38,7 @@ from comfusion.pipeline import (
     _second_difference,
     estimate,
 )
-from comfusion.study.validate import (
+from comfusion.study import (
     SCENARIOS,
     dynamic_consistency,
     mid_flight_acceleration_error,

@@ -18,7 +18,7 @@ import numpy as np
 
 from comfusion.errors import ComfusionError
 from comfusion.pipeline import GRAVITY, Options, estimate
-from comfusion.study.validate import dynamic_consistency, mid_flight_acceleration_error
+from comfusion.study import dynamic_consistency, mid_flight_acceleration_error
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 MARKERSETS = Path(__file__).resolve().parents[1] / "anthropometry" / "markersets"

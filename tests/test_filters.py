@@ -1,4 +1,5 @@
-"""Tests of comfusion.fusion.complementary: design identities, unit gain, bands, ends, streaming."""
+"""Tests of comfusion.fusion.design and .complementary: design identities, unit gain, bands, ends,
+streaming."""
 
 from __future__ import annotations
 
@@ -12,15 +13,15 @@ from hypothesis import strategies as st
 from scipy import signal
 
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.fusion.complementary import (
+from comfusion.fusion import (
     ComplementaryDesign,
     ComplementaryFilter,
     InitialCondition,
-    _warn_if_negative,
     estimate_initial_condition,
     fuse_causal,
     fuse_zero_phase,
 )
+from comfusion.fusion.complementary import _warn_if_negative
 
 FUSERS = [fuse_causal, fuse_zero_phase]
 

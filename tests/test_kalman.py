@@ -1,5 +1,5 @@
-"""Tests of comfusion.fusion.kalman: both Kalman estimators, their noise estimation and the
-metrics."""
+"""Tests of comfusion.fusion.kalman and .noise: both Kalman estimators and their noise estimation
+(the metrics are tested in test_metrics.py)."""
 
 from __future__ import annotations
 
@@ -13,14 +13,12 @@ from hypothesis.extra.numpy import arrays
 from scipy import signal
 
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.fusion.complementary import ComplementaryDesign
-from comfusion.fusion.kalman import (
+from comfusion.fusion import (
+    ComplementaryDesign,
     KalmanNoise,
     classical_kalman,
     estimate_noise,
-    mame,
     masuya_kalman,
-    rmse,
 )
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -543,57 +541,3 @@ def test_noise_settings_are_validated_and_required():
     d["contact"][:] = False
     assert np.isfinite(run_classical(d, noise=scalar).com).all()
     assert np.isfinite(run_masuya(d, noise=replace(scalar)).com).all()
-
-
-# ------------------------------------------------------------------------------------------
-# Metrics (Masuya & Sugihara eq. 31-32)
-# ------------------------------------------------------------------------------------------
-
-
-def test_metrics_small_exact_cases():
-    one = np.array([[1.0, 2.0, -3.0], [3.0, -2.0, -1.0]])
-    np.testing.assert_allclose(mame([one]), [2.0, 0.0, 2.0])
-    np.testing.assert_allclose(rmse([one]), [np.sqrt(5.0), 2.0, np.sqrt(5.0)])
-    other = np.array([[-1.0, 0.0, 1.0]])
-    np.testing.assert_allclose(mame([one, other]), [1.5, 0.0, 1.5])
-    np.testing.assert_allclose(rmse([one, other]), np.sqrt([3.0, 2.0, 3.0]))
-    with_gap = np.array([[1.0, np.nan, 2.0], [3.0, 4.0, np.nan]])
-    np.testing.assert_allclose(mame([with_gap]), [2.0, 4.0, 2.0])
-
-
-def test_metrics_reject_bad_input():
-    with pytest.raises(ComfusionError, match="empty"):
-        mame([])
-    with pytest.raises(ComfusionError, match=r"errors\[1\]"):
-        rmse([np.zeros((3, 3)), np.zeros((3, 2))])
-    with pytest.raises(ComfusionError, match="list"):
-        rmse(np.zeros((4, 3)))
-
-
-trial_errors = st.lists(
-    arrays(np.float64, st.tuples(st.integers(1, 20), st.just(3)), elements=st.floats(-1e3, 1e3)),
-    min_size=1,
-    max_size=5,
-)
-
-
-@given(trial_errors)
-def test_rmse_bounds_mame(errors):
-    assert np.all(rmse(errors) >= mame(errors) * (1 - 1e-12) - 1e-12)
-
-
-@given(trial_errors, st.floats(-10.0, 10.0))
-def test_metrics_scale_with_the_error(errors, scale):
-    scaled = [scale * e for e in errors]
-    np.testing.assert_allclose(mame(scaled), abs(scale) * mame(errors), rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(rmse(scaled), abs(scale) * rmse(errors), rtol=1e-9, atol=1e-9)
-
-
-normal_floats = st.floats(-1e3, 1e3).filter(lambda v: v == 0 or abs(v) > 1e-100)
-
-
-@given(arrays(np.float64, 3, elements=normal_floats), st.integers(1, 30))
-def test_constant_error_gives_its_magnitude(constant, n):
-    errors = [np.tile(constant, (n, 1))]
-    np.testing.assert_allclose(mame(errors), np.abs(constant), rtol=1e-12)
-    np.testing.assert_allclose(rmse(errors), np.abs(constant), rtol=1e-12)

@@ -12,7 +12,7 @@ from sim_trials import rms, simulated
 
 from comfusion.errors import ComfusionError, DataWarning
 from comfusion.pipeline import Options, _handover_weight, estimate
-from comfusion.study.validate import mid_flight_acceleration_error
+from comfusion.study import mid_flight_acceleration_error
 
 MARKERSETS = REPO / "anthropometry" / "markersets"
 

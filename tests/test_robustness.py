@@ -102,7 +102,7 @@ def peak_mb():
     return None
 
 import numpy as np, scipy.interpolate, scipy.signal, ezc3d
-import comfusion.body.model, comfusion.fusion.complementary
+import comfusion.body.model, comfusion.fusion
 from comfusion.pipeline import estimate
 base = peak_mb()
 warnings.simplefilter("ignore")

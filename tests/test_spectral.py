@@ -1,5 +1,5 @@
-"""Tests of comfusion.fusion.spectral: error spectra, weights, crossovers, auto fusion, vertical
-bias."""
+"""Tests of comfusion.fusion.spectra, .crossovers, .auto and .bias: error spectra, weights,
+crossovers, auto fusion, vertical bias."""
 
 from __future__ import annotations
 
@@ -12,15 +12,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import signal
 
+from comfusion._shared.arrays import second_difference
+from comfusion._shared.constants import GRAVITY
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.fusion.spectral import (
-    GRAVITY,
+from comfusion.fusion import (
     ErrorSpectra,
     FusionWeights,
-    _double_integral,
-    _fusion_frame,
-    _omega2,
-    _second_difference,
     choose_crossovers,
     effective_crossovers,
     estimate_error_spectra,
@@ -29,6 +26,8 @@ from comfusion.fusion.spectral import (
     fuse_with_weights,
     optimal_weights,
 )
+from comfusion.fusion.auto import _double_integral
+from comfusion.fusion.spectra import _fusion_frame, _omega2
 
 FS = 100.0
 SHARED = Path(__file__).resolve().parents[2] / "shared"
@@ -128,7 +127,7 @@ def test_double_integral_inverts_the_central_second_difference():
     rng = np.random.default_rng(3)
     acc = rng.standard_normal((50, 2))
     p = _double_integral(acc, FS)
-    assert np.allclose(_second_difference(p, FS), acc[1:-1], rtol=0, atol=1e-9)
+    assert np.allclose(second_difference(p, FS)[1:-1], acc[1:-1], rtol=0, atol=1e-9)
     assert np.all(p[:2] == 0.0)
 
 
@@ -137,11 +136,11 @@ def test_omega2_is_minus_the_second_difference_response():
     t = np.arange(400) / FS
     for freq, om2 in zip(f, _omega2(f, FS), strict=True):
         x = np.cos(2 * np.pi * freq * t)[:, None]
-        assert np.allclose(_second_difference(x, FS)[:, 0], -om2 * x[1:-1, 0], atol=1e-9)
+        assert np.allclose(second_difference(x, FS)[1:-1, 0], -om2 * x[1:-1, 0], atol=1e-9)
 
 
 def test_end_slopes_cubic_matches_the_end_slopes():
-    from comfusion.fusion.spectral import _end_slopes
+    from comfusion.fusion.auto import _end_slopes
 
     t = np.arange(1000) / FS
     x = np.stack([0.3 * t, 0.01 * (t - 4.0) ** 2], axis=1)
@@ -156,7 +155,7 @@ def test_end_slopes_cubic_matches_the_end_slopes():
 
 
 def test_settle_ends_keeps_the_inside_and_levels_the_edges():
-    from comfusion.fusion.spectral import _settle_ends
+    from comfusion.fusion.auto import _settle_ends
 
     rng = np.random.default_rng(4)
     x = 0.01 + 0.002 * rng.standard_normal((2000, 2))
@@ -208,7 +207,7 @@ def spectra60(trial60):
 def realised_band_spectra(error: np.ndarray, spectra: ErrorSpectra) -> np.ndarray:
     """The PSD (m, 3) of an actual error signal, estimated like the errors (Welch, 20 s Hann
     segments) and averaged over the same bands."""
-    from comfusion.fusion.spectral import _bands, _pool
+    from comfusion.fusion.spectra import _bands, _pool
 
     nper = round(20.0 * FS)
     freqs, psd = signal.welch(error, FS, nperseg=nper, axis=0)
@@ -369,12 +368,12 @@ def test_true_com_passes(strategy):
     D² c; for the paper filter with the analytic c'' within its discretisation bound
     (ComplementaryDesign.discretisation_error, zero-phase) away from the ends. The spectra of
     error-free signals are degenerate (floors only): the choice must still be sane."""
-    from comfusion.fusion.complementary import ComplementaryDesign
+    from comfusion.fusion import ComplementaryDesign
 
     c, cdd = walking_com(FS, 12.0)
     if strategy == "optimal":
         acc = np.empty_like(c)
-        acc[1:-1] = _second_difference(c, FS)
+        acc[1:-1] = second_difference(c, FS)[1:-1]
         acc[0], acc[-1] = acc[1], acc[-2]
     else:
         acc = cdd
@@ -400,7 +399,7 @@ def test_true_com_passes(strategy):
 def test_fuse_with_weights_passes_the_true_com_for_any_weights():
     c, _ = walking_com(FS, 7.3)
     acc = np.empty_like(c)
-    acc[1:-1] = _second_difference(c, FS)
+    acc[1:-1] = second_difference(c, FS)[1:-1]
     acc[0], acc[-1] = acc[1], acc[-2]
 
     def arbitrary(f):
@@ -460,7 +459,7 @@ def test_outside_usable_frames_is_kin_and_short_data_takes_the_prior(trial60):
 
 
 def test_fixed_strategy_is_the_paper_filter(trial60):
-    from comfusion.fusion.complementary import fuse_zero_phase
+    from comfusion.fusion import fuse_zero_phase
 
     _, kin, acc, cp, _ = trial60
     result = fuse_auto(kin, acc, cp, FS, strategy="fixed", f1=3.0, f2=0.3)
@@ -470,7 +469,7 @@ def test_fixed_strategy_is_the_paper_filter(trial60):
 
 
 def test_causal_mode_runs_the_causal_filter(trial60):
-    from comfusion.fusion.complementary import fuse_causal
+    from comfusion.fusion import fuse_causal
 
     _, kin, acc, cp, _ = trial60
     result = fuse_auto(kin, acc, cp, FS, mode="causal")
@@ -555,7 +554,7 @@ def test_real_walk_is_more_dynamically_consistent_with_auto():
         pytest.skip("../shared/data is absent (real trials from other labs)")
     from comfusion.pipeline import Options, _fill_nan, _handover_weight, estimate
     from comfusion.pipeline import _second_difference as second
-    from comfusion.study.validate import dynamic_consistency
+    from comfusion.study import dynamic_consistency
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DataWarning)
