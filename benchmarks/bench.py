@@ -14,7 +14,7 @@ already exist are reused. In one process, the floor is the bare ``ezc3d.c3d(path
            offset, the estimator and the hand-over (``estimate_trial`` minus plates and body);
            beside it, what choosing the crossovers per trial adds (``estimate_trial`` with
            ``crossover="auto"`` minus ``"fixed"``) and one complementary filter pass alone
-* write    ``comfusion.results.export.write_estimate`` (the CSV and its provenance sidecar)
+* write    ``comfusion.results.write_estimate`` (the CSV and its provenance sidecar)
 
 Out of process: ``comfusion run`` on the 30 s trial (interpreter start included) against a
 subprocess that only imports ezc3d and reads the file; ``comfusion run`` over N copies of the
@@ -93,8 +93,8 @@ elif mode == "numpy":
     base = peak_mb()
     numpy_read(trial)
 else:
-    import comfusion.body.model, comfusion.fusion.complementary, comfusion.fusion.kalman
-    from comfusion.results.export import write_estimate
+    import comfusion.body.model, comfusion.fusion
+    from comfusion.results import write_estimate
     from comfusion.pipeline import estimate
     base = peak_mb()
     warnings.simplefilter("ignore")
@@ -148,12 +148,12 @@ def make_trial(folder: Path, duration_s: float, seed: int = 0) -> Path:
 def stage_times(path: Path, out_dir: Path, repeats: int) -> dict[str, float]:
     """Seconds per stage (best of ``repeats``) of one trial, in one process."""
     import ezc3d
-    from comfusion.results.export import write_estimate
 
-    from comfusion.fusion.complementary import fuse_zero_phase
+    from comfusion.fusion import fuse_zero_phase
     from comfusion.io import read_trial
     from comfusion.pipeline import Options, estimate, estimate_trial, kinematic_com
     from comfusion.plates import plate_signals
+    from comfusion.results import write_estimate
 
     options = Options()
     output = out_dir / "stages.com.csv"
@@ -331,9 +331,8 @@ def memory_curve(trials: dict[float, Path], out_dir: Path) -> dict[str, Any]:
 def profile_hotspots(trial: Path, longest: Path, out_dir: Path, top: int = 15) -> dict[str, Any]:
     """cProfile (own time) of one estimate + write of ``trial``; tracemalloc's largest
     allocation sites (peak) of one estimate of ``longest``."""
-    from comfusion.results.export import write_estimate
-
     from comfusion.pipeline import estimate
+    from comfusion.results import write_estimate
 
     output = out_dir / "profile.com.csv"
     profiler = cProfile.Profile()

@@ -311,7 +311,7 @@ def fuse(inputs: FusionInputs, options: Options) -> Fused:
     """Run the estimator ``options.method`` (not ``kinematic``) on ``inputs``."""
     if options.method == "complementary":
         return _fuse_complementary(inputs, options)
-    from .fusion.kalman import classical_kalman, masuya_kalman
+    from .fusion import classical_kalman, masuya_kalman
 
     smooth = options.mode == "zero-phase"
     # the Kalman filters bridge kin's gaps themselves
@@ -342,7 +342,7 @@ def fuse(inputs: FusionInputs, options: Options) -> Fused:
 def _fuse_complementary(inputs: FusionInputs, options: Options) -> Fused:
     kin, acc, cp, fs = inputs.kin, inputs.acc, inputs.cp, inputs.fs
     if options.crossover != "fixed":
-        from .fusion.spectral import fuse_auto
+        from .fusion import fuse_auto
 
         auto = fuse_auto(
             kin,
@@ -361,7 +361,7 @@ def _fuse_complementary(inputs: FusionInputs, options: Options) -> Fused:
         parts = {"kin_part": auto.kin_part, "acc_part": auto.acc_part, "cp_part": auto.cp_part}
         crossovers = _lab_axes_crossovers(auto, inputs.up.unit)
         return Fused(auto.com, parts, crossovers, tuple(auto.notes))
-    from .fusion.complementary import fuse_causal, fuse_zero_phase
+    from .fusion import fuse_causal, fuse_zero_phase
 
     apply = fuse_causal if options.mode == "causal" else fuse_zero_phase
     result = apply(kin, acc, cp, fs, f1=options.f1_hz, f2=options.f2_hz)

@@ -30,9 +30,9 @@ import numpy as np
 
 from comfusion._shared.constants import GRAVITY
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.fusion.spectral import fuse_auto
+from comfusion.fusion import fuse_auto
 from comfusion.pipeline import FusionInputs, Options, estimate, hand_over
-from comfusion.study.validate import (
+from comfusion.study import (
     SCENARIOS,
     dynamic_consistency,
     mid_flight_acceleration_error,

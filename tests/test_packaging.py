@@ -1,5 +1,5 @@
 """The wheel carries every subpackage: pyproject.toml lists them by hand (the data package
-``comfusion.anthropometry`` lives outside ``comfusion/``), so a new subpackage must be added there."""
+``comfusion.anthropometry`` lives outside ``comfusion/``), so a new one must be added there."""
 
 from __future__ import annotations
 
