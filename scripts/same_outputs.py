@@ -251,9 +251,32 @@ def file_differences(before: Path, after: Path) -> list[str]:
             found += [f"{rel}: {d}" for d in _h5_differences(a, b)]
         elif rel.suffix == ".c3d":
             found += [f"{rel}: {d}" for d in _c3d_differences(a, b)]
+        elif rel.suffix == ".csv":
+            found.append(f"{rel}: {_csv_difference(a, b)}")
         else:
             found.append(f"{rel}: bytes differ")
     return found
+
+
+def _csv_difference(a: Path, b: Path) -> str:
+    """How two CSV outputs differ: their headers, or the largest absolute difference per
+    column family (com, kin, acc, ...) where the numbers differ."""
+    head_a, head_b = a.read_text().split("\n", 1)[0], b.read_text().split("\n", 1)[0]
+    if head_a != head_b:
+        return "headers differ"
+    data_a = np.genfromtxt(a, delimiter=",", skip_header=1, ndmin=2)
+    data_b = np.genfromtxt(b, delimiter=",", skip_header=1, ndmin=2)
+    if data_a.shape != data_b.shape:
+        return f"shapes differ {data_a.shape} -> {data_b.shape}"
+    nan_changed = np.isnan(data_a) != np.isnan(data_b)
+    delta = np.abs(np.where(nan_changed, np.inf, data_a - data_b))
+    delta[np.isnan(delta)] = 0.0
+    families: dict[str, float] = {}
+    for name, column in zip(head_a.split(","), delta.T, strict=True):
+        family = name.rsplit("_", 1)[0] if name.endswith(("_x", "_y", "_z")) else name
+        families[family] = max(families.get(family, 0.0), float(column.max(initial=0.0)))
+    shown = ", ".join(f"{k} {v:.2g}" for k, v in families.items() if v > 0)
+    return f"numbers differ, largest |change| per column: {shown}"
 
 
 def _text(path: Path, out: Path) -> str:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arrays import interpolate_nan, missing_rows
+from .dsp import butter, filtfilt
 
 __all__ = ["GAIT_BAND_HZ", "lowpass"]
 
@@ -23,13 +24,11 @@ def lowpass(x: np.ndarray, fs: float, cutoff_hz: float = GAIT_BAND_HZ) -> np.nda
     A signal too short for the filter's padding (9 samples or fewer) is returned bridged and
     unfiltered.
     """
-    from scipy.signal import butter, sosfiltfilt
-
     missing = missing_rows(x)
     filled = interpolate_nan(x)
-    sos = butter(2, min(cutoff_hz, 0.45 * fs), fs=fs, output="sos")
-    if len(filled) <= 3 * (2 * len(sos) + 1):
+    b, a = butter(2, min(cutoff_hz, 0.45 * fs), fs)
+    if len(filled) <= 3 * max(len(a), len(b)):  # filtfilt's default padding
         return filled
-    out = sosfiltfilt(sos, filled, axis=0)
+    out = filtfilt(b, a, filled, axis=0)
     out[missing] = np.nan
     return out

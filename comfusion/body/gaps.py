@@ -8,8 +8,8 @@ Units: positions (n, 3) in metres, any frame (the interpolation is per coordinat
 sample indices (0-based) inside :func:`fill_gaps` and C3D frame numbers in :class:`GapRecord`.
 Missing data is NaN: a sample is missing when any of its coordinates is NaN.
 
-May import: numpy, ``comfusion._shared.arrays``; scipy only inside :func:`fill_gaps` (importing
-scipy.interpolate costs about 0.7 s, paid only when a gap is filled).
+May import: numpy, ``comfusion._shared`` (its numpy PCHIP spares the default path the 0.7 s
+import of scipy.interpolate).
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from comfusion._shared.arrays import runs
+from .._shared.arrays import runs
+from .._shared.dsp import pchip_interpolate
 
 __all__ = ["GapRecord", "fill_gaps"]
 
@@ -38,9 +39,9 @@ def fill_gaps(
 ) -> tuple[np.ndarray, list[tuple[int, int, bool]]]:
     """Fill interior gaps of at most ``max_gap_frames`` samples by PCHIP interpolation.
 
-    ``positions`` (n, 3); a sample is missing when any coordinate is NaN. The shape-preserving
-    cubic (scipy PchipInterpolator over all valid samples) uses the neighbouring frames of each
-    gap and never overshoots them. Gaps touching the first or last frame, and longer gaps, stay
+    ``positions`` (n, 3); a sample is missing when any coordinate is NaN. The shape-preserving cubic
+    (PCHIP over all valid samples, as scipy's PchipInterpolator) uses the neighbouring frames of
+    each gap and never overshoots them. Gaps touching the first or last frame, and longer gaps, stay
     NaN. Returns the filled copy and the runs (first index, last index, filled), 0-based.
     """
     positions = np.array(positions, dtype=float)
@@ -56,13 +57,10 @@ def fill_gaps(
     fillable = interior & (stops - starts + 1 <= max_gap_frames)
     valid = np.flatnonzero(~missing)
     if fillable.any() and len(valid) >= 2:
-        from scipy.interpolate import PchipInterpolator  # ~0.7 s: only when a gap is filled
-
         frames = np.concatenate(
             [np.arange(a, b + 1) for a, b in zip(starts[fillable], stops[fillable], strict=True)]
         )
-        interpolant = PchipInterpolator(valid, positions[valid], axis=0, extrapolate=False)
-        positions[frames] = interpolant(frames)
+        positions[frames] = pchip_interpolate(valid, positions[valid], frames, axis=0)
     else:
         fillable[:] = False
     gaps = [(int(a), int(b), bool(f)) for a, b, f in zip(starts, stops, fillable, strict=True)]

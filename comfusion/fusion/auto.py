@@ -40,6 +40,7 @@ from typing import Literal
 
 import numpy as np
 
+from .._shared import dsp
 from .._shared.arrays import runs
 from ..errors import ComfusionError
 from .bias import VerticalBias, estimate_vertical_bias
@@ -97,11 +98,9 @@ def _mirror_filter(x: np.ndarray, gains) -> np.ndarray:
     multiplying its coefficients by real ``gains(freqs_hz)`` (k', k) weights that extension with
     no edge. Coefficient j is at frequency j fs / (2 (n - 1)).
     """
-    from scipy import fft as sfft
-
     n = x.shape[0]
-    coefs = sfft.dct(x, type=1, axis=0)
-    return sfft.idct(coefs * gains(np.arange(n)), type=1, axis=0)
+    coefs = dsp.dct1(x, axis=0)
+    return dsp.idct1(coefs * gains(np.arange(n)), axis=0)
 
 
 def _end_slopes(x: np.ndarray, fs: float, end_s: float) -> np.ndarray:

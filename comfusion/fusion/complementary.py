@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._shared import dsp
 from ..errors import ComfusionError, DataWarning
 from .design import ComplementaryDesign
 
@@ -184,8 +185,6 @@ def _fit_start(
     of cp - kin weighted by the H3 impulse response, the mirror image of the memory that the
     slow filters have in steady operation.
     """
-    from scipy import signal
-
     fs = design.fs_hz
     m = min(kin.shape[0], _fit_samples(fs))
     t = np.arange(m) / fs
@@ -196,7 +195,7 @@ def _fit_start(
     # the measured acceleration at the first sample, less the bias that the fit found
     acceleration = acc[0] + 2.0 * local[2]
     m_slow = min(kin.shape[0], math.ceil(_LEVEL_TAU2 * design.tau2_s * fs))
-    weights = signal.lfilter(*design.h3("ba"), np.eye(1, m_slow)[0])
+    weights = dsp.lfilter(*design.h3("ba"), np.eye(1, m_slow)[0])
     t_slow = np.arange(m_slow) / fs
     trend = _weighted_polyfit(t_slow, kin[:m_slow], 1, weights)
     offset = _weighted_polyfit(t_slow, cp[:m_slow] - kin[:m_slow], 0, weights)[0]
@@ -272,19 +271,15 @@ class _Section:
 
     def steady_output(self, coef: np.ndarray) -> np.ndarray:
         """Coefficients (3, k) of the steady-state output polynomial for the input ``coef``."""
-        from scipy import signal
-
         n = np.arange(3.0)[:, None]
         u = coef[0] + n * coef[1] + n**2 * coef[2]
-        y = signal.lfilter(self.b, self.a, u, axis=0, zi=self.steady_state(coef))[0]
+        y = dsp.lfilter(self.b, self.a, u, axis=0, zi=self.steady_state(coef))[0]
         return np.stack(
             [y[0], (-3.0 * y[0] + 4.0 * y[1] - y[2]) / 2.0, (y[0] - 2 * y[1] + y[2]) / 2]
         )
 
     def apply(self, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from scipy import signal
-
-        return signal.lfilter(self.b, self.a, x, axis=0, zi=zi)
+        return dsp.lfilter(self.b, self.a, x, axis=0, zi=zi)
 
     def apply_zero_phase(self, x: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
         """Forward-backward filter (n, k) ``x`` whose history before x[0] and future after

@@ -23,7 +23,8 @@ discrete responses are the continuous ones evaluated at Ω instead of ω = 2 pi 
 
 Units: frequencies in Hz, time constants in s, H2 in s² (m per m/s²), D in 1/s.
 
-Imports: numpy, :mod:`comfusion.errors`; scipy.signal only inside the methods that need it.
+Imports: numpy, :mod:`comfusion.errors`, :mod:`comfusion._shared.dsp` (numpy versions of the
+scipy.signal design functions, without its import cost); scipy only for ``output="sos"``.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from typing import Literal
 
 import numpy as np
 
+from .._shared import dsp
 from ..errors import ComfusionError
 
 __all__ = ["ComplementaryDesign", "DesignResponse", "ZeroPhaseWeights"]
@@ -148,21 +150,17 @@ class ComplementaryDesign:
 
     @cached_property
     def _digital(self) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
-        from scipy import signal
-
         out = {}
         for name, (z, p, k) in self._analog.items():
-            zd, pd, kd = signal.bilinear_zpk(z, p, k, self.fs_hz)
+            zd, pd, kd = dsp.bilinear_zpk(z, p, k, self.fs_hz)
             out[name] = (zd, pd, float(np.real(kd)))
         return out
 
     @cached_property
     def _ba(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        from scipy import signal
-
         out = {}
         for name, (z, p, k) in self._digital.items():
-            b, a = signal.zpk2tf(z, p, k)
+            b, a = dsp.zpk2tf(z, p, k)
             out[name] = (np.real(b), np.real(a))
         return out
 
@@ -174,7 +172,7 @@ class ComplementaryDesign:
             b, a = self._ba[name]
             return b.copy(), a.copy()
         if output == "sos":
-            from scipy import signal
+            from scipy import signal  # second-order sections only on request, never on a run
 
             return signal.zpk2sos(*self._digital[name])
         raise ComfusionError(f"unknown filter output {output!r}: use 'zpk', 'ba' or 'sos'")
@@ -211,10 +209,8 @@ class ComplementaryDesign:
     # -- responses ------------------------------------------------------------------------------
 
     def _response(self, name: str, freqs_hz: np.ndarray) -> np.ndarray:
-        from scipy import signal
-
         z, p, k = self._digital[name]
-        return signal.freqz_zpk(z, p, k, worN=freqs_hz, fs=self.fs_hz)[1]
+        return dsp.freqz_zpk(z, p, k, worN=freqs_hz, fs=self.fs_hz)[1]
 
     def frequency_response(self, freqs_hz: np.ndarray) -> DesignResponse:
         """Responses of the discrete H1, H2, H3 and D at ``freqs_hz`` (Hz, 1-D, in [0, fs/2)).
@@ -222,11 +218,9 @@ class ComplementaryDesign:
         Each filter is evaluated from its own zeros, poles and gain (not from the identity), so
         that ``h1 + d**2 * h2 + h3 - 1`` measures how complementary the discrete set is.
         """
-        from scipy import signal
-
         freqs = _frequencies(freqs_hz, self.fs_hz)
         b, a = self.differentiator()
-        d = signal.freqz(b, a, worN=freqs, fs=self.fs_hz)[1]
+        d = dsp.freqz(b, a, worN=freqs, fs=self.fs_hz)[1]
         return DesignResponse(
             freqs_hz=freqs,
             h1=self._response("h1", freqs),

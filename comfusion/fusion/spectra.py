@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._shared import dsp
 from .._shared.arrays import runs, second_difference
 from ..errors import ComfusionError
 
@@ -259,8 +260,6 @@ def _periodograms(
     Returns, per run, the frequencies (Hz), S11, S22 and the number of segments averaged (as
     one weight per frequency), and the time analysed (s).
     """
-    from scipy import signal
-
     raw_f, raw11, raw22, raw_w = [], [], [], []
     duration = 0.0
     for start, stop in found:
@@ -268,7 +267,7 @@ def _periodograms(
         d1 = (c_r - k_r)[1:-1]
         d2 = a_r[1:-1] - second_difference(k_r, fs)[1:-1]
         nper = min(len(d1), segment)
-        window = signal.get_window("hann", nper)
+        window = dsp.hann(nper)
 
         def centre(segment_values: np.ndarray, w: np.ndarray = window) -> np.ndarray:
             # remove the window-weighted mean only: a plain (or linear) detrend of d2, whose
@@ -276,8 +275,8 @@ def _periodograms(
             return segment_values - (segment_values @ w)[..., None] / w.sum()
 
         opts = dict(fs=fs, window=window, nperseg=nper, detrend=centre, axis=0)
-        freqs, s11 = signal.welch(d1, **opts)
-        _, s22 = signal.welch(d2, **opts)
+        freqs, s11 = dsp.welch(d1, **opts)
+        _, s22 = dsp.welch(d2, **opts)
         segments = max(1, 1 + (len(d1) - nper) // max(1, nper // 2))
         raw_f.append(freqs)
         raw11.append(s11)

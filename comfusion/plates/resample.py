@@ -1,7 +1,6 @@
 """Analog rate to point rate: anti-aliased polyphase resampling of plate signals.
 
-Analog sample j is at t = j / analog_rate, point frame i at i / point_rate.
-"""
+Analog sample j is at t = j / analog_rate, point frame i at i / point_rate."""
 
 from __future__ import annotations
 
@@ -9,6 +8,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from .._shared.dsp import resample_poly
 from ..errors import ComfusionError
 
 __all__ = ["resample_to_points"]
@@ -19,18 +19,16 @@ def resample_to_points(
 ) -> np.ndarray:
     """Resample an analog-rate signal (n_samples, ...) to the point frames (n_frames, ...).
 
-    Analog sample j is at t = j / analog_rate, point frame i at t = i / point_rate. A polyphase
-    FIR (scipy.signal.resample_poly, Kaiser window) low-passes below the point Nyquist frequency
-    before decimating, so plate noise above it cannot alias into the CoM band; the rate ratio may
-    be any rational number. NaN samples are bridged by linear interpolation for the filter and the
-    point frames whose filter window touched one are returned as NaN.
+    Analog sample j is at t = j / analog_rate, point frame i at t = i / point_rate. A polyphase FIR
+    (``resample_poly``, Kaiser window, as scipy.signal's) low-passes below the point Nyquist
+    frequency before decimating, so plate noise above it cannot alias into the CoM band; the rate
+    ratio may be any rational number. NaN samples are bridged by linear interpolation for the filter
+    and the point frames whose filter window touched one are returned as NaN.
     """
     signal = np.asarray(signal, dtype=float)
     if analog_rate_hz == point_rate_hz:
         out = signal[:n_frames]
     else:
-        from scipy.signal import resample_poly
-
         ratio = Fraction(point_rate_hz / analog_rate_hz).limit_denominator(10_000)
         up, down = ratio.numerator, ratio.denominator
         flat = signal.reshape(len(signal), -1)

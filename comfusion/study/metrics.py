@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._shared.arrays import interpolate_nan, runs
 from .._shared.constants import GRAVITY
+from .._shared.filtering import lowpass
 from ..errors import ComfusionError
 
 __all__ = [
@@ -220,18 +221,14 @@ def dynamic_consistency(
     Both are low-passed at ``cutoff_hz`` (zero-phase 4th-order Butterworth) before comparing, the
     CoM differentiated twice by central differences; only frames in ``mask`` (wrench-complete)
     at least 0.1 s from its edges count, where the filters' edge effects have died out."""
-    from scipy.signal import butter, sosfiltfilt
-
     height = np.asarray(height, dtype=float)
     mask = np.asarray(mask, dtype=bool) & np.isfinite(height) & np.isfinite(vertical_force)
     if mask.sum() < max(10, 0.3 * fs):
         return None, None
-    sos = butter(2, min(cutoff_hz, 0.45 * fs), fs=fs, output="sos")
-    filled = interpolate_nan(height)
     force = np.where(np.isfinite(vertical_force), vertical_force, 0.0)
-    z = sosfiltfilt(sos, filled)
+    z = lowpass(interpolate_nan(height), fs, cutoff_hz)
     acc_kin = np.gradient(np.gradient(z, 1 / fs), 1 / fs)
-    acc_force = sosfiltfilt(sos, force / mass_kg - gravity)
+    acc_force = lowpass(force / mass_kg - gravity, fs, cutoff_hz)
     edge = int(0.1 * fs)
     keep = mask.copy()
     for start, stop in runs(mask):
