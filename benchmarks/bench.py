@@ -135,7 +135,7 @@ def numpy_read(path: Path) -> tuple[np.ndarray, np.ndarray]:
 def make_trial(folder: Path, duration_s: float, seed: int = 0) -> Path:
     """Simulate a treadmill walk of ``duration_s`` s with two plates into ``folder`` (reused when
     the file exists); returns the C3D path."""
-    from comfusion.sim.simulate import SimulationConfig, simulate, write_simulation
+    from comfusion.sim import SimulationConfig, simulate, write_simulation
 
     path = folder / f"walk_{duration_s:g}s_seed{seed}.c3d"
     if path.exists():

@@ -120,7 +120,7 @@ def _quiet_estimate(path: Path, options: Options):
 
 def run_sim_case(scenario: str, seed: int, duration: float, folder: str) -> dict:
     """Errors (n, 3) m of every variant on one simulated trial, flight errors, decisions."""
-    from comfusion.sim.simulate import SimulationConfig, simulate, write_simulation
+    from comfusion.sim import SimulationConfig, simulate, write_simulation
 
     path = Path(folder) / f"{scenario}_seed{seed}.c3d"
     write_simulation(

@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from comfusion.sim.simulate import SimulationConfig, simulate, write_simulation
+from comfusion.sim import SimulationConfig, simulate, write_simulation
 
 TRIALS = {
     "treadmill_walk": SimulationConfig(scenario="treadmill-walk", duration_s=10.0, seed=1, gaps=4),

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comfusion.sim.simulate import SimulationConfig, simulate, write_simulation
+from comfusion.sim import SimulationConfig, simulate, write_simulation
 
 _FOLDER = Path(tempfile.mkdtemp(prefix="comfusion-test-sims-"))
 

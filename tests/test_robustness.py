@@ -25,7 +25,7 @@ from comfusion.errors import ComfusionError
 from comfusion.io.trial import read_trial
 from comfusion.pipeline import GRAVITY, Options, estimate
 from comfusion.plates.forceplates import resample_to_points, saturated_samples
-from comfusion.sim.simulate import Simulation, SimulationConfig, simulate, write_simulation
+from comfusion.sim import Simulation, SimulationConfig, simulate, write_simulation
 
 # ----------------------------------------------------------------------------------------------
 # Deriving trials from a simulation

@@ -1,7 +1,6 @@
-"""Tests for comfusion.sim.simulate and comfusion.sim.c3dwrite: the synthetic body, the physics of
-the
-truth (eq. 3-6), the wrench split over feet and plates, the files and their round trip through
-the project's reader and through ezc3d."""
+"""Tests for comfusion.sim (simulate and write_simulation, and the modules' helpers): the
+synthetic body, the physics of the truth (eq. 3-6), the wrench split over feet and plates, the
+files and their round trip through the project's reader and through ezc3d."""
 
 from __future__ import annotations
 
@@ -17,19 +16,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from comfusion._shared.constants import GRAVITY
 from comfusion.body.tables import load_table
 from comfusion.errors import ComfusionError
 from comfusion.io.trial import read_trial
 from comfusion.plates.forceplates import plate_wrench, total_wrench
-from comfusion.sim import simulate as sim_module
-from comfusion.sim.simulate import (
-    GRAVITY,
-    MARKERS,
-    SEGMENTS,
-    SimulationConfig,
-    simulate,
-    write_simulation,
-)
+from comfusion.sim import MARKERS, SEGMENTS, SimulationConfig, simulate, write_simulation
+from comfusion.sim.feet import Contact, foot_states, roll_ramp, stance_end
+from comfusion.sim.plates import distribute
+from comfusion.sim.signals import FourierSeries, differentiate, quintic_c2
+from comfusion.sim.truebody import TABLE_ROW, build_body, neutral_pelvis_height, sole_points
 
 UP = np.array([0.0, 0.0, 1.0])
 QUIET = {  # no measurement error of any kind: geometry tests
@@ -138,9 +134,9 @@ def test_true_masses_make_the_body_and_differ_from_the_table(walk):
 
 def test_unperturbed_body_is_the_table_renormalised():
     config = SimulationConfig(mass_perturbation=0, com_perturbation=0, inertia_perturbation=0)
-    body = sim_module._build_body(config.resolved(), np.random.default_rng(0))
+    body = build_body(config.resolved(), np.random.default_rng(0))
     table = load_table("dumas", "male")
-    fractions = np.array([table.row(sim_module._TABLE_ROW[n]).mass_fraction for n in SEGMENTS])
+    fractions = np.array([table.row(TABLE_ROW[n]).mass_fraction for n in SEGMENTS])
     np.testing.assert_allclose(body.masses, 75.0 * fractions / fractions.sum(), rtol=1e-12)
     for s in body.segments:
         np.testing.assert_allclose(s.com_scs_m, s.table_com_scs_m, atol=1e-15)
@@ -156,7 +152,7 @@ def test_unperturbed_body_is_the_table_renormalised():
 @given(st.integers(0, 10_000), st.floats(0.0, 0.5))
 def test_perturbed_inertia_tensors_are_physical(seed, spread):
     config = SimulationConfig(inertia_perturbation=spread, mass_perturbation=spread).resolved()
-    body = sim_module._build_body(config, np.random.default_rng(seed))
+    body = build_body(config, np.random.default_rng(seed))
     assert math.isclose(body.masses.sum(), 75.0, rel_tol=1e-12)
     for s in body.segments:
         tensor = s.inertia_scs_kg_m2
@@ -167,8 +163,8 @@ def test_perturbed_inertia_tensors_are_physical(seed, spread):
 
 
 def test_seed_changes_the_body_and_stature_is_exact():
-    a = sim_module._build_body(SimulationConfig(seed=1).resolved(), np.random.default_rng(1))
-    b = sim_module._build_body(SimulationConfig(seed=2).resolved(), np.random.default_rng(2))
+    a = build_body(SimulationConfig(seed=1).resolved(), np.random.default_rng(1))
+    b = build_body(SimulationConfig(seed=2).resolved(), np.random.default_rng(2))
     assert not np.allclose(a.masses, b.masses)
     for body in (a, b):
         lengths = {s.name: s.length_m for s in body.segments}
@@ -176,7 +172,7 @@ def test_seed_changes_the_body_and_stature_is_exact():
             body.foot["ankle_height"]
             + lengths["leg_l"]
             + lengths["thigh_l"]
-            + sim_module._neutral_pelvis_height({"MIDH": body.sites["MIDH"][1]})
+            + neutral_pelvis_height({"MIDH": body.sites["MIDH"][1]})
             + lengths["torso"]
             + lengths["head_neck"]
         )
@@ -259,7 +255,7 @@ def _sole_local_cop(sim, k):
     local = np.einsum(
         "nji,nj->ni", rotations[index[pick]], sim.foot_cop[pick, k] - ajc[index[pick]]
     )
-    return local, sim_module._sole(sim.body), sim.body.foot["half_width"]
+    return local, sole_points(sim.body), sim.body.foot["half_width"]
 
 
 @pytest.mark.parametrize("name", ["run", "split_run"])
@@ -281,7 +277,7 @@ def test_running_feet_neither_slip_nor_sink(request, name):
     sim = request.getfixturevalue(name)
     speed = sim.config.speed_m_s
     t = sim.point_time_s
-    sole = sim_module._sole(sim.body)
+    sole = sole_points(sim.body)
     half = sim.body.foot["half_width"]
     contact = sim.at_frames(sim.contact)
     worst = 0.0
@@ -337,7 +333,7 @@ def test_roll_profile_joins_rest_and_turning(rate, w):
     h = 1e-5
 
     def f(x):
-        return float(sim_module._roll(np.array([x]), rate)[0])
+        return float(roll_ramp(np.array([x]), rate)[0])
 
     assert f(0.0) == 0.0 and math.isclose(f(1.0), 1.0)
     assert (f(w + h) - f(w - h)) / (2 * h) >= -1e-9  # monotonic
@@ -351,16 +347,16 @@ def test_stance_end_states_match_the_stance_motion(run):
     """_stance_end gives the swing the foot's position, velocity and acceleration at toe-off and
     touch-down (C2 joins); compare with differences of the stance motion itself."""
     body = run.body
-    c = sim_module._Contact(
+    c = Contact(
         foot=0, t_on=0.0, t_off=0.25, heel=np.array([0.1, 0.05, 0.0]), yaw=0.05,
         pitch_on=math.radians(8), pitch_off=math.radians(40), flat=0.15, heel_off=0.6,
         cop=(0.2, 0.7), ramp=0.0, rate_on=1.5, rate_off=2.0, roll_point="toe",
     )  # fmt: skip
     h = 1e-4
     for end, times in (("on", np.array([0.0, h, 2 * h])), ("off", 0.25 - np.array([0, h, 2 * h]))):
-        _, ajc, index, _, _ = sim_module._foot_states(times, [c], body, 0.0)
+        _, ajc, index, _, _ = foot_states(times, [c], body, 0.0)
         assert np.all(index == 0)
-        position, velocity, acceleration, *_ = sim_module._stance_end(c, body, end)
+        position, velocity, acceleration, *_ = stance_end(c, body, end)
         sign = 1.0 if end == "on" else -1.0
         np.testing.assert_allclose(ajc[0], position, atol=1e-12)
         np.testing.assert_allclose(sign * (ajc[1] - ajc[0]) / h, velocity, atol=2e-3)
@@ -371,7 +367,7 @@ def test_stance_end_states_match_the_stance_motion(run):
 @settings(max_examples=25, deadline=None)
 @given(st.lists(st.floats(-1, 1), min_size=7, max_size=7), st.floats(0.0, 2.0))
 def test_fourier_corrections_differentiate_exactly(coefficients, t):
-    series = sim_module._Fourier(0.1, 0.7, 3, np.array(coefficients)[:, None])
+    series = FourierSeries(0.1, 0.7, 3, np.array(coefficients)[:, None])
     h = 1e-5
     times = np.array([t - h, t, t + h])
     value = series.basis(times) @ series.coefficients
@@ -698,7 +694,7 @@ def test_eighth_order_differences_are_exact_for_octics(coefficients):
     h = 0.01
     t = np.arange(-4, 44) * h
     polynomial = np.polynomial.Polynomial(coefficients)
-    value, first, second = sim_module._differentiate(polynomial(t), h)
+    value, first, second = differentiate(polynomial(t), h)
     inner = t[4:-4]
     np.testing.assert_allclose(value, polynomial(inner), atol=1e-12)
     np.testing.assert_allclose(first, polynomial.deriv()(inner), atol=1e-7)
@@ -716,7 +712,7 @@ def test_quintic_bridge_matches_its_ends(ends, length):
     h = 1e-5
 
     def value(xx):
-        return sim_module._hermite2(np.asarray(xx, float), p0, v0, a0, p1, v1, a1, length)[:, 0]
+        return quintic_c2(np.asarray(xx, float), p0, v0, a0, p1, v1, a1, length)[:, 0]
 
     np.testing.assert_allclose(value(x), [ends[0], ends[3]], atol=1e-9)
     slope = (value(x + h) - value(x - h)) / (2 * h) / length
@@ -747,9 +743,7 @@ def test_distribution_over_two_feet_adds_up(share, dx, dy, load, free):
         for side, s, x, y in (("l", share, 0.3, 0.1), ("r", 1 - share, -0.1, -0.1))
     }
     config = SimulationConfig(scenario="treadmill-walk").resolved()
-    f, cop, free_moment, _shares, total_cop = sim_module._distribute(
-        config, force, moment[None], feet
-    )
+    f, cop, free_moment, _shares, total_cop = distribute(config, force, moment[None], feet)
     assert f.shape == (n, 2, 3)
     np.testing.assert_allclose(f.sum(axis=1), force, atol=1e-9)
     rebuilt = np.cross(np.nan_to_num(cop), f).sum(axis=1) + free_moment.sum(axis=1)[:, None] * UP

@@ -188,7 +188,7 @@ def _simulate_params() -> list[click.Option]:
     import dataclasses
     import typing
 
-    from ..sim.simulate import SimulationConfig
+    from ..sim import SimulationConfig
 
     hints = typing.get_type_hints(SimulationConfig)
     params = []
@@ -242,7 +242,7 @@ def simulate(output, **settings) -> None:
     Scenarios: treadmill-walk, treadmill-run, overground-walk, standing. The same --seed gives
     byte-identical files; unset options take the scenario's defaults.
     """
-    from ..sim.simulate import SimulationConfig, simulate, write_simulation
+    from ..sim import SimulationConfig, simulate, write_simulation
 
     config = SimulationConfig(**{k: v for k, v in settings.items() if v is not None})
     written = write_simulation(simulate(config), output)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..fusion.kalman import mame, rmse
+from ..sim import SCENARIOS
 
 __all__ = [
     "BANDS",
@@ -212,7 +213,6 @@ def score_method(
 # method comparison on simulated trials (``comfusion validate``)
 # ----------------------------------------------------------------------------------------------
 
-SCENARIOS = ("treadmill-walk", "treadmill-run", "overground-walk", "standing")
 VARIANTS = {
     "kinematic": {"method": "kinematic"},
     "complementary": {"method": "complementary", "mode": "zero-phase", "crossover": "fixed"},
@@ -246,7 +246,7 @@ def run_case(
 
     from ..errors import DataWarning
     from ..pipeline import GRAVITY, Options, estimate
-    from ..sim.simulate import SimulationConfig, simulate, write_simulation
+    from ..sim import SimulationConfig, simulate, write_simulation
 
     path = Path(workdir) / f"{scenario}_seed{seed}.c3d"
     config = SimulationConfig(scenario=scenario, seed=seed, duration_s=duration_s)

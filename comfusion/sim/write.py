@@ -1,11 +1,15 @@
 """Writing a simulated trial: ``OUT.c3d`` (with ezc3d), ``OUT.truth.csv`` and ``OUT.truth.json``.
 
-Physics lives in ``comfusion.sim.simulate``; this module only converts to what the files hold, as a
+Physics lives in the other simulator modules; this one only converts to what the files hold, as a
 Vicon Nexus export holds it: POINT in mm (float storage, residual -1 and zeros in gaps), plate
 channels in N and N·mm (type 2) or volts (type 4 with FORCE_PLATFORM:CAL_MATRIX), PROCESSING
 subject measurements in mm and kg, EVENT foot strikes and foot offs. Every file is written
-atomically (a temporary file renamed into place) and carries nothing that varies between runs
-(no dates, no absolute paths), so the same simulation gives the same bytes.
+atomically (``comfusion._shared.files.atomic_path``: a temporary file renamed into place, with
+the umask's permissions) and carries nothing that varies between runs (no dates, no absolute
+paths), so the same simulation gives the same bytes.
+
+Units: SI in, the files' units out (mm, N·mm, V). Imports: ``simulation`` of the simulator (the
+type it writes), ``comfusion._shared``; nothing imports this module but ``comfusion.sim``.
 """
 
 from __future__ import annotations
@@ -14,24 +18,28 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
-from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from .._shared.constants import GRAVITY
+from .._shared.files import atomic_path
 from ..errors import ComfusionError
+from .simulation import Simulation
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .simulate import Simulation
-
-__all__ = ["CSV_COLUMNS", "output_paths", "write_c3d", "write_truth_csv", "write_truth_json"]
+__all__ = [
+    "TRUTH_CSV_COLUMNS",
+    "output_paths",
+    "write_c3d",
+    "write_simulation",
+    "write_truth_csv",
+    "write_truth_json",
+]
 
 # Truth CSV columns, in order, with their meaning (also written into the JSON).
-CSV_COLUMNS: dict[str, str] = {
+TRUTH_CSV_COLUMNS: dict[str, str] = {
     "time": "s since the first frame",
     "com_x": "true CoM, m, lab frame",
     "com_y": "true CoM, m",
@@ -81,22 +89,24 @@ def output_paths(out_path: str | Path) -> tuple[Path, Path, Path]:
     )
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> Path:
-    """Write ``path`` through a temporary file in the same folder, then rename it into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(
-        dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix
-    )
-    os.close(handle)
+def write_simulation(sim: Simulation, out_path: str | Path) -> list[Path]:
+    """Write ``OUT.c3d``, ``OUT.truth.csv`` and ``OUT.truth.json`` for ``out_path`` (``OUT`` or
+    ``OUT.c3d``); returns the three paths. Files are replaced atomically; the same simulation
+    always gives the same bytes. Raises ComfusionError when a file cannot be written."""
+    c3d_path, csv_path, json_path = output_paths(out_path)
     try:
-        write(Path(temporary))
-        mask = os.umask(0)  # mkstemp creates 0600; give the file the usual permissions
-        os.umask(mask)
-        os.chmod(temporary, 0o666 & ~mask)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+        write_c3d(sim, c3d_path)
+        write_truth_csv(sim, csv_path)
+        write_truth_json(sim, json_path, c3d_path.name, csv_path.name)
+    except OSError as error:
+        raise ComfusionError(f"cannot write {out_path}: {error}") from None
+    return [c3d_path, csv_path, json_path]
+
+
+def _write_text(path: Path, text: str) -> Path:
+    """Write ``text`` (UTF-8, newlines as given) to ``path`` atomically."""
+    with atomic_path(path, suffix=path.suffix) as temporary:
+        temporary.write_text(text, encoding="utf-8", newline="")
     return path
 
 
@@ -122,12 +132,24 @@ def write_c3d(sim: Simulation, path: str | Path) -> Path:
     import ezc3d  # deferred, as in the reader
 
     path = Path(path)
-    cfg = sim.config
     c3d = ezc3d.c3d()
+    _set_points(c3d, sim)
+    _set_analogs(c3d, sim)
+    _set_force_platforms(c3d, sim)
+    _set_subject_and_events(c3d, sim)
+    try:
+        with atomic_path(path, suffix=path.suffix) as temporary:
+            c3d.write(str(temporary))
+        return path
+    except (RuntimeError, OSError, ValueError, TypeError) as error:
+        raise ComfusionError(f"cannot write {path}: {error}") from None
+
+
+def _set_points(c3d, sim: Simulation) -> None:
+    """Points: mm, float storage; gaps as zeros with residual -1 (what Vicon writes)."""
+    cfg = sim.config
     n_frames = sim.n_frames
     labels = list(sim.marker_labels)
-
-    # Points: mm, float storage; gaps as zeros with residual -1 (what Vicon writes).
     points = np.ones((4, len(labels), n_frames))
     xyz = np.transpose(sim.markers, (2, 1, 0)) * 1000.0
     gap = np.isnan(xyz).any(axis=0)
@@ -144,7 +166,9 @@ def write_c3d(sim: Simulation, path: str | Path) -> Path:
         "camera_masks": np.zeros((7, len(labels), n_frames), dtype=bool),
     }
 
-    # Analog channels: six per plate.
+
+def _set_analogs(c3d, sim: Simulation) -> None:
+    """Analog channels: six per plate."""
     analog_labels, units, scales, descriptions, signals = [], [], [], [], []
     for plate in sim.plates:
         analog_labels += list(plate.channel_labels)
@@ -152,7 +176,7 @@ def write_c3d(sim: Simulation, path: str | Path) -> Path:
         scales += [float(v) for v in plate.channel_scale]
         descriptions += [f"Force Plate [{plate.index}]"] * 6
         signals.append(plate.signals.T)
-    c3d["parameters"]["ANALOG"]["RATE"]["value"] = np.array([float(cfg.analog_rate_hz)])
+    c3d["parameters"]["ANALOG"]["RATE"]["value"] = np.array([float(sim.config.analog_rate_hz)])
     c3d["parameters"]["ANALOG"]["LABELS"]["value"] = analog_labels
     _parameter(c3d, "ANALOG", "DESCRIPTIONS", descriptions, _CHAR)
     _parameter(c3d, "ANALOG", "UNITS", units, _CHAR)
@@ -160,10 +184,14 @@ def write_c3d(sim: Simulation, path: str | Path) -> Path:
     _parameter(c3d, "ANALOG", "OFFSET", [0] * len(analog_labels), _INT)
     _parameter(c3d, "ANALOG", "GEN_SCALE", [1.0], _FLOAT)
     c3d["data"]["analogs"] = (
-        np.concatenate(signals, axis=0)[None] if signals else np.zeros((1, 0, n_frames * sim.ratio))
+        np.concatenate(signals, axis=0)[None]
+        if signals
+        else np.zeros((1, 0, sim.n_frames * sim.ratio))
     )
 
-    # Force platforms.
+
+def _set_force_platforms(c3d, sim: Simulation) -> None:
+    """FORCE_PLATFORM: corners and origins in mm, channels, CAL_MATRIX for type 4."""
     count = len(sim.plates)
     corners = np.stack([p.corners.T * 1000.0 for p in sim.plates], axis=2)  # (3, 4, P) mm
     origins = np.stack([p.origin * 1000.0 for p in sim.plates], axis=1)  # (3, P) mm
@@ -180,7 +208,12 @@ def write_c3d(sim: Simulation, path: str | Path) -> Path:
         )
         _parameter(c3d, "FORCE_PLATFORM", "CAL_MATRIX", matrices, _FLOAT)
 
-    # Subject, measurements (Vicon units: mm, kg; rotations in rad), provenance, events.
+
+def _set_subject_and_events(c3d, sim: Simulation) -> None:
+    """Subject, measurements (Vicon units: mm, kg; rotations in rad), provenance, events."""
+    from .. import __version__
+
+    cfg = sim.config
     _parameter(c3d, "SUBJECTS", "USED", [1], _INT)
     _parameter(c3d, "SUBJECTS", "NAMES", [cfg.subject_name], _CHAR)
     _parameter(c3d, "SUBJECTS", "MARKER_SETS", ["PlugInGait"], _CHAR)
@@ -189,8 +222,6 @@ def write_c3d(sim: Simulation, path: str | Path) -> Path:
     for name, value in sim.processing.items():
         vicon = value if name == "Bodymass" or name.endswith("Rotation") else value * 1000.0
         _parameter(c3d, "PROCESSING", name, [vicon], _FLOAT)
-    from .. import __version__
-
     _parameter(c3d, "MANUFACTURER", "COMPANY", ["comfusion"], _CHAR)
     _parameter(c3d, "MANUFACTURER", "SOFTWARE", ["comfusion simulate"], _CHAR)
     _parameter(c3d, "MANUFACTURER", "VERSION_LABEL", [__version__], _CHAR)
@@ -200,14 +231,6 @@ def write_c3d(sim: Simulation, path: str | Path) -> Path:
     for label, context, time in sim.events[:_MAX_C3D_EVENTS]:
         c3d.add_event([0.0, float(time)], context=context, label=label, subject=cfg.subject_name)
 
-    def write(temporary: Path) -> None:
-        c3d.write(str(temporary))
-
-    try:
-        return _atomic(path, write)
-    except (RuntimeError, OSError, ValueError, TypeError) as error:
-        raise ComfusionError(f"cannot write {path}: {error}") from None
-
 
 def _number(value: float) -> str:
     return "" if not math.isfinite(value) else format(value, ".10g")
@@ -215,7 +238,7 @@ def _number(value: float) -> str:
 
 def write_truth_csv(sim: Simulation, path: str | Path) -> Path:
     """One row per point frame: time, true CoM, its acceleration, L_dot, the contact flags, then
-    the further columns of CSV_COLUMNS (all at the frame instants, SI, lab frame)."""
+    the further columns of TRUTH_CSV_COLUMNS (all at the frame instants, SI, lab frame)."""
     path = Path(path)
     at = sim.at_frames
     n = sim.n_frames
@@ -239,19 +262,14 @@ def write_truth_csv(sim: Simulation, path: str | Path) -> Path:
     integer = {"contact", "wrench_complete", "frame", "contact_left", "contact_right"}
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    names = list(CSV_COLUMNS)
+    names = list(TRUTH_CSV_COLUMNS)
     writer.writerow(names)
     for i in range(n):
         writer.writerow(
             str(int(col[i])) if name in integer else _number(float(col[i]))
             for name, col in zip(names, columns, strict=True)
         )
-    text = buffer.getvalue()
-
-    def write(temporary: Path) -> None:
-        temporary.write_text(text, encoding="utf-8", newline="")
-
-    return _atomic(path, write)
+    return _write_text(path, buffer.getvalue())
 
 
 def _plain(value: Any) -> Any:
@@ -269,78 +287,83 @@ def _plain(value: Any) -> Any:
     return value
 
 
+_CONVENTIONS = {
+    "lab_frame": "x forward (progression), y left, z up; floor and plate surfaces at z = 0",
+    "units": "SI: m, s, kg, N, N·m (the C3D file holds mm, N·mm and volts as labs do)",
+    "gravity_m_s2": GRAVITY,
+    "segment_frames": (
+        "Dumas 2007 SCS: X anterior, Y from the distal to the proximal joint centre, Z "
+        "right (also for the left side); origin at the proximal joint centre (pelvis: LJC)"
+    ),
+    "inertia": "kg·m^2 about the segment CoM, in its SCS",
+    "wrench": "f = m (c_dd + g), tau = m c x (c_dd + g) + L_dot about the lab origin",
+}
+
+
 def write_truth_json(sim: Simulation, path: str | Path, c3d_name: str, csv_name: str) -> Path:
     """The settings (seed included), the true body, plates, events and checks, as JSON."""
     from .. import __version__
-    from .simulate import GRAVITY
 
     path = Path(path)
-    body = sim.body
     document = {
         "format": "comfusion simulation truth",
         "format_version": 1,
         "comfusion_version": __version__,
         "files": {"c3d": c3d_name, "truth_csv": csv_name},
         "config": asdict(sim.config),
-        "conventions": {
-            "lab_frame": "x forward (progression), y left, z up; floor and plate surfaces at z = 0",
-            "units": "SI: m, s, kg, N, N·m (the C3D file holds mm, N·mm and volts as labs do)",
-            "gravity_m_s2": GRAVITY,
-            "segment_frames": (
-                "Dumas 2007 SCS: X anterior, Y from the distal to the proximal joint centre, Z "
-                "right (also for the left side); origin at the proximal joint centre (pelvis: LJC)"
-            ),
-            "inertia": "kg·m^2 about the segment CoM, in its SCS",
-            "wrench": "f = m (c_dd + g), tau = m c x (c_dd + g) + L_dot about the lab origin",
-        },
-        "body": {
-            "sex": body.sex,
-            "mass_kg": body.mass_kg,
-            "height_m": body.height_m,
-            "segments": [
-                {
-                    "name": s.name,
-                    "parent": s.parent,
-                    "proximal": s.proximal,
-                    "distal": s.distal,
-                    "length_m": s.length_m,
-                    "mass_kg": s.mass_kg,
-                    "com_scs_m": s.com_scs_m,
-                    "inertia_scs_kg_m2": s.inertia_scs_kg_m2,
-                    "table": {
-                        "name": "dumas",
-                        "mass_kg": s.table_mass_kg,
-                        "com_scs_m": s.table_com_scs_m,
-                        "inertia_scs_kg_m2": s.table_inertia_scs_kg_m2,
-                    },
-                }
-                for s in body.segments
-            ],
-            "sites_scs_m": {name: [seg, pos] for name, (seg, pos) in body.sites.items()},
-            "measurements_si": body.measurements,
-            "foot_sole_m": body.foot,
-        },
+        "conventions": _CONVENTIONS,
+        "body": _body_document(sim),
         "processing_written": bool(sim.processing),
-        "plates": [
-            {
-                "index": p.index,
-                "type": p.type,
-                "corners_m": p.corners,
-                "origin_m": p.origin,
-                "calibration": p.calibration,
-                "channel_labels": list(p.channel_labels),
-                "channel_units": list(p.channel_units),
-                "channel_scale": p.channel_scale,
-            }
-            for p in sim.plates
-        ],
+        "plates": [_plate_document(p) for p in sim.plates],
         "events": [{"label": a, "context": b, "time_s": c} for a, b, c in sim.events],
-        "truth_csv_columns": CSV_COLUMNS,
+        "truth_csv_columns": TRUTH_CSV_COLUMNS,
         "diagnostics": sim.diagnostics,
     }
     text = json.dumps(_plain(document), indent=1, ensure_ascii=False, allow_nan=False) + "\n"
+    return _write_text(path, text)
 
-    def write(temporary: Path) -> None:
-        temporary.write_text(text, encoding="utf-8", newline="")
 
-    return _atomic(path, write)
+def _body_document(sim: Simulation) -> dict[str, Any]:
+    """The true body: segments (true and table parameters), sites, measurements, sole."""
+    body = sim.body
+    return {
+        "sex": body.sex,
+        "mass_kg": body.mass_kg,
+        "height_m": body.height_m,
+        "segments": [
+            {
+                "name": s.name,
+                "parent": s.parent,
+                "proximal": s.proximal,
+                "distal": s.distal,
+                "length_m": s.length_m,
+                "mass_kg": s.mass_kg,
+                "com_scs_m": s.com_scs_m,
+                "inertia_scs_kg_m2": s.inertia_scs_kg_m2,
+                "table": {
+                    "name": "dumas",
+                    "mass_kg": s.table_mass_kg,
+                    "com_scs_m": s.table_com_scs_m,
+                    "inertia_scs_kg_m2": s.table_inertia_scs_kg_m2,
+                },
+            }
+            for s in body.segments
+        ],
+        "sites_scs_m": {name: [seg, pos] for name, (seg, pos) in body.sites.items()},
+        "measurements_si": body.measurements,
+        "foot_sole_m": body.foot,
+    }
+
+
+def _plate_document(p) -> dict[str, Any]:
+    """One plate's geometry and channels as written to the C3D file."""
+    return {
+        "index": p.index,
+        "type": p.type,
+        "corners_m": p.corners,
+        "origin_m": p.origin,
+        "calibration": p.calibration,
+        "channel_labels": list(p.channel_labels),
+        "channel_units": list(p.channel_units),
+        "channel_scale": p.channel_scale,
+    }

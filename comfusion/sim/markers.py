@@ -1,0 +1,97 @@
+"""Markers: trajectories of the 36 Plug-in Gait markers and the joint centres on the bone, and
+the markers as a camera system reports them (soft-tissue artefact, white noise, gaps).
+
+The soft-tissue artefact is band-limited noise (0.3-3 Hz) in each segment's frame, half common
+to the segment's markers and half each marker's own, with a vector RMS per segment of _STA_RMS
+(8 mm on the thigh at ``soft_tissue_scale`` 1). Gaps are NaN runs of a random marker.
+
+Units: m, lab frame; rates in Hz. Imports: ``config``, ``geometry``, ``signals`` and
+``truebody`` of the simulator.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import SimulationConfig
+from .geometry import rotate
+from .signals import band_noise
+from .truebody import JOINT_CENTRES, MARKERS, SEGMENTS, TABLE_ROW, TrueBody
+
+__all__ = ["bone_markers", "measured_markers"]
+
+_STA_RMS = {  # soft-tissue artefact, vector RMS (m) at soft_tissue_scale = 1, by segment
+    "thigh": 0.008, "leg": 0.005, "pelvis": 0.004, "torso": 0.003, "arm": 0.005,
+    "forearm": 0.003, "hand": 0.002, "head_neck": 0.001, "foot": 0.002,
+}  # fmt: skip
+
+# The segment whose origin each joint centre is (HV, the head vertex, is a site of the head).
+_JOINT_CENTRE_SEGMENT = {
+    "LJC": "pelvis", "CJC": "torso", "SJC_l": "arm_l", "SJC_r": "arm_r",
+    "EJC_l": "forearm_l", "EJC_r": "forearm_r", "WJC_l": "hand_l", "WJC_r": "hand_r",
+    "HJC_l": "thigh_l", "HJC_r": "thigh_r", "KJC_l": "leg_l", "KJC_r": "leg_r",
+    "AJC_l": "foot_l", "AJC_r": "foot_r",
+}  # fmt: skip
+
+
+def bone_markers(body: TrueBody, rotations: np.ndarray, origins: np.ndarray):
+    """Marker and joint-centre trajectories on the bone, (n, 36, 3) and (n, J, 3), m, from the
+    segment frames (n, S, 3, 3) and origins (n, S, 3)."""
+
+    def place(label):
+        segment, local = body.sites[label]
+        s = SEGMENTS.index(segment)
+        return origins[:, s] + rotate(rotations[:, s], local)
+
+    markers = np.stack([place(label) for label in MARKERS], axis=1)
+    joints = []
+    for label in JOINT_CENTRES:
+        if label == "HV":
+            joints.append(place(label))
+        else:
+            joints.append(origins[:, SEGMENTS.index(_JOINT_CENTRE_SEGMENT[label])])
+    return markers, np.stack(joints, axis=1)
+
+
+def measured_markers(
+    cfg: SimulationConfig,
+    body: TrueBody,
+    clean: np.ndarray,
+    rotations: np.ndarray,
+    rng_noise: np.random.Generator,
+    rng_sta: np.random.Generator,
+    rng_gaps: np.random.Generator,
+) -> np.ndarray:
+    """Markers as a camera system reports them: soft-tissue artefact (band 0.3-3 Hz, moving with
+    the segment), white noise, and gaps (NaN)."""
+    n = clean.shape[0]
+    out = clean.copy()
+    if cfg.soft_tissue and cfg.soft_tissue_scale > 0 and n > 10:
+        by_segment: dict[str, list[int]] = {}
+        for i, label in enumerate(MARKERS):
+            by_segment.setdefault(body.sites[label][0], []).append(i)
+        for segment, members in by_segment.items():
+            rms = _STA_RMS[TABLE_ROW[segment]] * cfg.soft_tissue_scale / math.sqrt(3)
+            common = band_noise(rng_sta, n, 3, 0.3, 3.0, cfg.point_rate_hz)
+            s = SEGMENTS.index(segment)
+            for i in members:
+                own = band_noise(rng_sta, n, 3, 0.3, 3.0, cfg.point_rate_hz)
+                local = rms * math.sqrt(0.5) * (common + own)
+                out[:, i] += rotate(rotations[:, s], local)
+    if cfg.marker_noise_m > 0:
+        out += cfg.marker_noise_m * rng_noise.standard_normal(out.shape)
+    out[_gap_mask(cfg, rng_gaps, n)] = np.nan
+    return out
+
+
+def _gap_mask(cfg: SimulationConfig, rng, n_frames: int) -> np.ndarray:
+    """(n_frames, n_markers) True where a marker is missing."""
+    mask = np.zeros((n_frames, len(MARKERS)), dtype=bool)
+    for _ in range(cfg.gaps):
+        marker = int(rng.integers(len(MARKERS)))
+        length = max(1, round(rng.uniform(cfg.gap_min_s, cfg.gap_max_s) * cfg.point_rate_hz))
+        start = int(rng.integers(0, max(1, n_frames - length)))
+        mask[start : start + length, marker] = True
+    return mask
