@@ -15,13 +15,12 @@ Imports: ``geometry``, ``signals`` and ``truebody`` of the simulator (and ``comf
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ComfusionError
-from .geometry import axis_rotation, facing, rotate
+from .geometry import axis_rotation, facing, heading_vector, rotate
 from .signals import bump, early_bump, late_bump, quintic, smoothstep
 from .truebody import TrueBody, sole_points
 
@@ -97,10 +96,6 @@ def stance_end(c: Contact, body: TrueBody, end: str) -> tuple[np.ndarray, ...]:
     return position, velocity, acceleration, p, rate, second
 
 
-def _heading(c: Contact) -> np.ndarray:
-    return np.array([math.cos(c.yaw), math.sin(c.yaw), 0.0])
-
-
 def _landing_speed(c: Contact) -> float:
     return 1.5 * c.slide / c.slide_time if c.slide > 0 else 0.0
 
@@ -161,7 +156,7 @@ def _stance_states(c: Contact, t: np.ndarray, sole: dict) -> tuple[np.ndarray, .
     heel = np.repeat(c.heel[None], len(tau), axis=0)
     if c.slide > 0:
         sliding = quintic(tau / c.slide_time, -c.slide, _landing_speed(c) * c.slide_time, 0.0, 0.0)
-        heel = heel + sliding * _heading(c)
+        heel = heel + sliding * heading_vector(c.yaw)
     heel_term = heel - rotate(rotation, sole["heel"])
     roll_local = sole[c.roll_point]
     pivot_point = c.heel + facing(c.yaw) @ (roll_local - sole["heel"])
@@ -169,7 +164,7 @@ def _stance_states(c: Contact, t: np.ndarray, sole: dict) -> tuple[np.ndarray, .
     ajc = np.where((p < 0)[:, None], pivot_term, heel_term)
     roll = smoothstep((u - c.flat) / max(c.heel_off - c.flat, 1e-12))
     along = (c.cop[0] + (c.cop[1] - c.cop[0]) * roll) * sole["length"]
-    cop = heel + along[:, None] * _heading(c)
+    cop = heel + along[:, None] * heading_vector(c.yaw)
     if c.ramp > 0:
         share = smoothstep(tau / c.ramp) * (1 - smoothstep((tau - dur + c.ramp) / c.ramp))
     else:
@@ -189,9 +184,9 @@ def _swing_states(c: Contact, nxt: Contact, t: np.ndarray, sole: dict, lifts, sw
         roll_local = sole[c.roll_point]
         pivot = c.heel + facing(c.yaw) @ (roll_local - sole["heel"])
         a_pos = pivot - foot_rotation(c.yaw, a_pitch) @ roll_local
-        landing = nxt.heel - nxt.slide * _heading(nxt)
+        landing = nxt.heel - nxt.slide * heading_vector(nxt.yaw)
         b_pos = landing - foot_rotation(nxt.yaw, b_pitch) @ sole["heel"]
-        b_vel = _landing_speed(nxt) * _heading(nxt) * duration
+        b_vel = _landing_speed(nxt) * heading_vector(nxt.yaw) * duration
         ajc = quintic(s, a_pos, 0.0, b_pos, b_vel)
         ajc[:, 2] += clearance * bump(s) + hover * late_bump(s) + lift * early_bump(s)
         pitch = a_pitch + blend * (b_pitch - a_pitch)

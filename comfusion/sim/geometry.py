@@ -11,9 +11,20 @@ Imports: numpy only.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["SCS_TO_LAB", "axis_rotation", "cross", "facing", "rotate", "unit", "unskew"]
+__all__ = [
+    "SCS_TO_LAB",
+    "axis_rotation",
+    "cross",
+    "facing",
+    "heading_vector",
+    "rotate",
+    "unit",
+    "unskew",
+]
 
 # SCS (X forward, Y up, Z right) -> lab (x forward, y left, z up) for an upright subject.
 SCS_TO_LAB = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -66,6 +77,11 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         ],
         axis=-1,
     )
+
+
+def heading_vector(yaw: float) -> np.ndarray:
+    """(3,) horizontal unit vector at ``yaw`` (rad about +z from +x)."""
+    return np.array([math.cos(yaw), math.sin(yaw), 0.0])
 
 
 def facing(yaw: np.ndarray | float) -> np.ndarray:

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import ComfusionError
 from .config import SimulationConfig
-from .geometry import rotate, unit
+from .geometry import heading_vector, rotate, unit
 from .motion import Design
 from .signals import band_noise
 from .truebody import SEGMENTS, TrueBody, sole_points
@@ -65,10 +65,15 @@ class SimulatedPlate:
     @property
     def axes(self) -> np.ndarray:
         """(3, 3) plate axes in lab coordinates (columns x, y, z)."""
-        x = self.corners[0] - self.corners[1]
-        y = self.corners[0] - self.corners[3]
-        x, y = x / np.linalg.norm(x), y / np.linalg.norm(y)
-        return np.column_stack([x, y, np.cross(x, y)])
+        return _plate_axes(self.corners)
+
+
+def _plate_axes(corners: np.ndarray) -> np.ndarray:
+    """(3, 3) axes (columns x, y, z) of a plate with ``corners`` in FORCE_PLATFORM order."""
+    x = corners[0] - corners[1]
+    y = corners[0] - corners[3]
+    x, y = x / np.linalg.norm(x), y / np.linalg.norm(y)
+    return np.column_stack([x, y, np.cross(x, y)])
 
 
 def _rectangle(x0: float, x1: float, y0: float, y1: float, flipped: bool) -> np.ndarray:
@@ -109,8 +114,7 @@ def _overground_layout(cfg: SimulationConfig, design: Design, body: TrueBody) ->
     half_x = 0.232
     centres = []
     for c in steps:
-        heading = np.array([math.cos(c.yaw), math.sin(c.yaw), 0.0])
-        middle = c.heel + heading * sole["length"] / 2 + design.lab_shift
+        middle = c.heel + heading_vector(c.yaw) * sole["length"] / 2 + design.lab_shift
         centres.append(float(middle[0]))
     step_length = np.median(np.diff(centres)) if len(centres) > 1 else 0.0
     adjacent_ok = step_length > 2 * half_x + 0.02
@@ -283,15 +287,7 @@ def _plate_channels(cfg, p: int, cr, origin, f, m, count: int, rng_plates, rng_n
     n = len(f)
     force_sd = cfg.force_noise_n / math.sqrt(count)
     moment_sd = cfg.moment_noise_nm / math.sqrt(count)
-    x = cr[0] - cr[1]
-    y = cr[0] - cr[3]
-    axes = np.column_stack(
-        [
-            x / np.linalg.norm(x),
-            y / np.linalg.norm(y),
-            np.cross(x, y) / (np.linalg.norm(x) * np.linalg.norm(y)),
-        ]
-    )
+    axes = _plate_axes(cr)
     noise = band_noise(rng_noise, n, 6, cfg.noise_low_hz, cfg.noise_high_hz, cfg.analog_rate_hz)
     noise *= np.r_[np.full(3, force_sd), np.full(3, moment_sd)]
     offset = (

@@ -24,7 +24,7 @@ from scipy import interpolate
 from .._shared.constants import GRAVITY
 from .config import SimulationConfig
 from .feet import Contact, stance_end
-from .geometry import axis_rotation
+from .geometry import axis_rotation, heading_vector
 from .motion import Design, gait_angles
 from .signals import bump, quintic_c2, skewed_bump
 from .truebody import PELVIC_TILT_DEG, TrueBody, sole_points
@@ -156,13 +156,12 @@ def _running_contacts(timing, c_on, stance: float, sole, force: _StanceForce) ->
         side = 1.0 if foot == 0 else -1.0
         cop = np.array([c[0] - c[2] * force.g0, c[1] + side * c[2] * force.k_y, 0.0])  # CMP u=0
         yaw = side * toe_out
-        heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
         contacts.append(
             Contact(
                 foot=foot,
                 t_on=t_on,
                 t_off=t_on + stance,
-                heel=cop - cop_start * sole["length"] * heading,
+                heel=cop - cop_start * sole["length"] * heading_vector(yaw),
                 yaw=yaw,
                 pitch_on=math.radians(_RUN_FOOT["pitch_on_deg"]),
                 pitch_off=math.radians(_RUN_FOOT["pitch_off_deg"]),
