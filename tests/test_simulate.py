@@ -344,7 +344,7 @@ def test_roll_profile_joins_rest_and_turning(rate, w):
 
 
 def test_stance_end_states_match_the_stance_motion(run):
-    """_stance_end gives the swing the foot's position, velocity and acceleration at toe-off and
+    """stance_end gives the swing the foot's position, velocity and acceleration at toe-off and
     touch-down (C2 joins); compare with differences of the stance motion itself."""
     body = run.body
     c = Contact(

@@ -9,8 +9,9 @@ gives byte-identical files.
 
 Units: SI in the lab frame (x forward, y left, z up, the floor at z = 0, gravity (0, 0, -g)).
 Analog-rate arrays have one row per analog sample (j at t = j / analog rate), point-rate arrays
-one per point frame. Imports: every other simulator module except ``write``,
-``comfusion._shared``.
+one per point frame. Imports: ``calibration``, ``config``, ``dynamics``, ``geometry``,
+``markers``, ``motion``, ``plates``, ``pose``, ``signals`` and ``truebody`` of the simulator (not
+``write``), ``comfusion._shared``.
 """
 
 from __future__ import annotations
