@@ -26,7 +26,7 @@ from comfusion.errors import ComfusionError
 from comfusion.io import read_trial
 from comfusion.pipeline import Options, estimate
 from comfusion.plates import resample_to_points, saturated_samples
-from comfusion.sim.simulate import Simulation, SimulationConfig, simulate, write_simulation
+from comfusion.sim import Simulation, SimulationConfig, simulate, write_simulation
 
 # ----------------------------------------------------------------------------------------------
 # Deriving trials from a simulation

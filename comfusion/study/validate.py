@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..sim import SCENARIOS
 from .metrics import (
     BANDS,
     MethodScore,
@@ -36,7 +37,6 @@ __all__ = [
     "scores_as_dict",
 ]
 
-SCENARIOS = ("treadmill-walk", "treadmill-run", "overground-walk", "standing")
 VARIANTS = {
     "kinematic": {"method": "kinematic"},
     "complementary": {"method": "complementary", "mode": "zero-phase", "crossover": "fixed"},
@@ -71,7 +71,7 @@ def run_case(
     from .._shared.constants import GRAVITY
     from ..errors import DataWarning
     from ..pipeline import Options, estimate
-    from ..sim.simulate import SimulationConfig, simulate, write_simulation
+    from ..sim import SimulationConfig, simulate, write_simulation
 
     path = Path(workdir) / f"{scenario}_seed{seed}.c3d"
     config = SimulationConfig(scenario=scenario, seed=seed, duration_s=duration_s)
