@@ -317,7 +317,15 @@ def main() -> int:
                 else:
                     same = tb == ta
                 if not same:
-                    differences.append(f"{label}: {stream} differs")
+                    first = next(
+                        (
+                            f"{x!r} -> {y!r}"
+                            for x, y in zip(tb.splitlines(), ta.splitlines(), strict=False)
+                            if x != y
+                        ),
+                        "one is longer",
+                    )
+                    differences.append(f"{label}: {stream} differs, first: {first[:300]}")
         n_commands = len(results["after"])
         n_files = sum(1 for p in (work / "after").rglob("*") if p.is_file())
         print(f"{n_commands} commands, {n_files} output files compared (before = {args.before})")
