@@ -58,7 +58,9 @@ import numpy as np
 
 TARGETS = {
     "post_read_over_floor": "< 1 (the processing after the read costs less than the read)",
-    "jobs2_speedup": ">= 1.7 (--jobs 2 over --jobs 1)",
+    "jobs2_speedup": ">= 1.8 (--jobs 2 over --jobs 1, 48 ten-second trials)",
+    "run_over_bare_plates": "<= 1.5 (one-trial `comfusion run` process over a bare ezc3d read "
+    "with plates, `extract_forceplat_data=True`)",
     "memory_linear_r2": ">= 0.99 (peak RSS linear in the trial length)",
     "help_s": "< 0.3 s (comfusion --help)",
 }
@@ -204,15 +206,18 @@ def subprocess_times(path: Path, out_dir: Path, repeats: int) -> dict[str, float
     comfusion = _comfusion_command()
     output = out_dir / "subprocess.com.csv"
     read = f"import ezc3d; ezc3d.c3d({str(path)!r})"
-    return {
-        "python_start": min(_run([sys.executable, "-c", "pass"]) for _ in range(repeats)),
-        "bare_read": min(_run([sys.executable, "-c", read]) for _ in range(repeats)),
-        "run": min(
-            _run([*comfusion, "run", str(path), "-o", str(output), "--overwrite", "--quiet"])
-            for _ in range(repeats)
-        ),
-        "help": min(_run([*comfusion, "--help"]) for _ in range(10)),
-    }
+    read_plates = f"import ezc3d; ezc3d.c3d({str(path)!r}, extract_forceplat_data=True)"
+    run = [*comfusion, "run", str(path), "-o", str(output), "--overwrite", "--quiet"]
+    times = {"python_start": [], "bare_read": [], "bare_read_plates": [], "run": []}
+    for _ in range(repeats):  # interleaved, so that a busy moment of the machine hits all alike
+        times["python_start"].append(_run([sys.executable, "-c", "pass"]))
+        times["bare_read"].append(_run([sys.executable, "-c", read]))
+        times["bare_read_plates"].append(_run([sys.executable, "-c", read_plates]))
+        times["run"].append(_run(run))
+    result = {key: min(values) for key, values in times.items()}
+    result["help"] = min(_run([*comfusion, "--help"]) for _ in range(10))
+    result["run_over_bare_plates"] = result["run"] / result["bare_read_plates"]
+    return result
 
 
 _SCALING_LOOPS = {
@@ -275,11 +280,11 @@ def batch_throughput(trial: Path, n_trials: int, work: Path, repeats: int) -> di
         result[f"jobs{jobs}_trial_max_s"] = float(np.max(per_trial))
     result["speedup"] = result["jobs2_trials_per_s"] / result["jobs1_trials_per_s"]
     # Amdahl: wall = fixed + N x per-trial / jobs. The fixed part (CLI start, pool, each worker's
-    # imports) does not shrink with --jobs; solve for the batch size that would give 1.7x.
+    # imports) does not shrink with --jobs; solve for the batch size that would give 1.8x.
     per_trial = result["jobs1_trial_median_s"]
     fixed = {j: best[j] - n_trials * result[f"jobs{j}_trial_median_s"] / j for j in (1, 2)}
     result["jobs1_fixed_s"], result["jobs2_fixed_s"] = fixed[1], fixed[2]
-    result["trials_for_1p7x"] = max(0.0, (1.7 * fixed[2] - fixed[1]) / (0.15 * per_trial))
+    result["trials_for_1p8x"] = max(0.0, (1.8 * fixed[2] - fixed[1]) / (0.1 * per_trial))
     return result
 
 
@@ -434,6 +439,12 @@ def markdown(results: dict[str, Any]) -> str:
     row("after the read / floor", f"{stages['post_read'] / floor:.2f}", "post_read_over_floor")
     row("`comfusion run` one trial, subprocess", f"{sub['run']:.2f} s")
     row("bare read in a subprocess (import ezc3d + read)", f"{sub['bare_read']:.2f} s")
+    row("bare read with plates (`extract_forceplat_data=True`)", f"{sub['bare_read_plates']:.2f} s")
+    row(
+        "`comfusion run` / bare read with plates",
+        f"{sub['run_over_bare_plates']:.2f}",
+        "run_over_bare_plates",
+    )
     row("interpreter start (`python -c pass`)", f"{sub['python_start']:.3f} s")
     row(
         f"batch, {batch['n_trials']} trials, --jobs 1",
@@ -457,7 +468,7 @@ def markdown(results: dict[str, Any]) -> str:
         "fixed cost of a batch run, --jobs 1 / --jobs 2",
         f"{batch['jobs1_fixed_s']:.2f} s / {batch['jobs2_fixed_s']:.2f} s",
     )
-    row("batch size at which --jobs 2 would reach 1.7x", f"{batch['trials_for_1p7x']:.0f} trials")
+    row("batch size at which --jobs 2 would reach 1.8x", f"{batch['trials_for_1p8x']:.0f} trials")
     row("peak RSS slope", f"{memory['slope_mb_per_min']:.1f} MB per min of trial")
     row("peak RSS intercept", f"{memory['intercept_mb']:.0f} MB")
     row("linearity of the fit (R²)", f"{memory['r2']:.4f}", "memory_linear_r2")
@@ -516,7 +527,7 @@ def run_benchmarks(args: argparse.Namespace, work: Path) -> dict[str, Any]:
     repeats = 3 if quick else 5
     trial_s = 10.0 if quick else 30.0
     lengths = (10.0, 30.0, 60.0) if quick else (10.0, 30.0, 120.0, 600.0)
-    n_batch = args.batch_trials or (8 if quick else 16)
+    n_batch = args.batch_trials or (16 if quick else 48)
     trials = {d: make_trial(work, d) for d in sorted({trial_s, *lengths})}
     trial = trials[trial_s]
     out_dir = work / "out"
@@ -528,7 +539,7 @@ def run_benchmarks(args: argparse.Namespace, work: Path) -> dict[str, Any]:
     stages["post_read"] = stages["plates"] + stages["body"] + stages["fusion"] + stages["write"]
     subprocesses = subprocess_times(trial, out_dir, 3 if quick else 5)
     scaling = machine_scaling(2 if quick else 3)
-    batch = batch_throughput(trial, n_batch, work, 1 if quick else 3)
+    batch = batch_throughput(trials[10.0], n_batch, work, 1 if quick else 3)
     batch["machine_scaling"] = scaling
     memory = memory_curve({d: trials[d] for d in lengths}, out_dir)
     results: dict[str, Any] = {
@@ -548,7 +559,8 @@ def run_benchmarks(args: argparse.Namespace, work: Path) -> dict[str, Any]:
     }
     results["targets_met"] = {
         "post_read_over_floor": stages["post_read"] < stages["floor"],
-        "jobs2_speedup": batch["speedup"] >= 1.7,
+        "jobs2_speedup": batch["speedup"] >= 1.8,
+        "run_over_bare_plates": subprocesses["run_over_bare_plates"] <= 1.5,
         "memory_linear_r2": memory["r2"] >= 0.99,
         "help_s": subprocesses["help"] < 0.3,
     }

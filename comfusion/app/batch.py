@@ -294,14 +294,29 @@ def _time_limit(task: Task) -> float:
 
 # What a worker imports to process a trial: loaded once in the fork server, so that every
 # worker forked from it starts with them (a batch then pays the imports once, not per worker).
-_WORKER_MODULES = ["comfusion.app.batch", "comfusion.pipeline", "comfusion.results.writers"]
+_WORKER_MODULES = [
+    "ezc3d",
+    "comfusion.app.batch",
+    "comfusion.pipeline",
+    "comfusion.body",
+    "comfusion.fusion",
+    "comfusion.results.writers",
+]
+
+
+# A trial's linear algebra is small: BLAS thread pools in every worker would only fight over
+# the cores the workers already fill (measured: --jobs 2 went from 1.2x to 1.8x --jobs 1).
+_SINGLE_THREADED = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _worker_context():
     """The multiprocessing context of the workers: a fork server that has imported what a
-    worker needs (spawn on Windows, which has no fork)."""
+    worker needs (spawn on Windows, which has no fork), with single-threaded BLAS unless the
+    user set the thread counts."""
     import multiprocessing
 
+    for name in _SINGLE_THREADED:
+        os.environ.setdefault(name, "1")
     if os.name == "nt":
         return multiprocessing.get_context("spawn")
     context = multiprocessing.get_context("forkserver")
