@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from comfusion.sim import SCENARIOS  # this tree's; older trees must know them too
+
 ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared" / "data"
 MARKERSETS = ROOT / "anthropometry" / "markersets"
@@ -55,7 +57,6 @@ EXAMPLE_SETS = {
     "pyorerun_running_0002.c3d": "example-qualisys-running.toml",
     "opensim_walking2.c3d": "example-opensim-walking.toml",
 }
-SCENARIOS = ["treadmill-walk", "treadmill-run", "overground-walk", "standing"]
 
 
 def trials() -> list[Path]:

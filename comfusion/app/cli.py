@@ -237,14 +237,21 @@ def simulate(output, **settings) -> None:
     click.echo("comfusion: wrote " + ", ".join(str(p) for p in written), err=True)
 
 
-@main.command()
-@click.option(
-    "--scenario",
-    "scenarios",
-    multiple=True,
-    type=click.Choice(["treadmill-walk", "treadmill-run", "overground-walk", "standing"]),
-    help="Scenario to simulate (repeat; default: all four).",
-)
+def _validate_params() -> list[click.Option]:
+    """The scenarios come from the simulator (imported only when ``validate`` is used)."""
+    from ..sim import SCENARIOS
+
+    return [
+        click.Option(
+            ["--scenario", "scenarios"],
+            multiple=True,
+            type=click.Choice(list(SCENARIOS)),
+            help="Scenario to simulate (repeat; default: all).",
+        )
+    ]
+
+
+@main.command(cls=_LazyOptionsCommand, params_factory=_validate_params)
 @click.option("--seeds", type=int, default=3, show_default=True, help="Trials per scenario.")
 @click.option("--duration", type=float, default=20.0, show_default=True, help="Trial length, s.")
 @click.option(
