@@ -17,14 +17,11 @@ Lower layers live in the subpackages, left to right along the data flow: ``io``,
 ``plates``, ``fusion``, ``pipeline``, ``results``, ``sim``, ``study``, ``app``.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
 from ._shared.lazy import lazy_exports
 
-try:
-    __version__ = version("comfusion")
-except PackageNotFoundError:  # running from a source tree that was never installed
-    __version__ = "0.0.0+unknown"
+# The one home of the version (pyproject.toml reads it from here): importlib.metadata would cost
+# every process, the command line's and each worker's, ~50 ms of imports.
+__version__ = "0.1.0"
 
 _EXPORTS = {
     "ComfusionError": ".errors",
