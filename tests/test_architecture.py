@@ -21,10 +21,11 @@ ALLOWED = {
     "body": {"errors", "_shared", "options", "io"},
     "plates": {"errors", "_shared", "options", "io"},
     "fusion": {"errors", "_shared", "options", "plates"},
-    "pipeline": {"errors", "_shared", "options", "io", "body", "plates", "fusion"},
-    "results": {"errors", "_shared", "options", "io", "plates", "pipeline"},
+    "events": {"errors", "_shared", "options", "io", "plates"},
+    "pipeline": {"errors", "_shared", "options", "io", "body", "plates", "fusion", "events"},
+    "results": {"errors", "_shared", "options", "io", "plates", "pipeline", "events"},
     "sim": {"errors", "_shared", "options", "body"},
-    "study": {"errors", "_shared", "options", "plates", "fusion", "pipeline", "sim"},
+    "study": {"errors", "_shared", "options", "plates", "fusion", "pipeline", "sim", "events"},
     "app": {
         "errors",
         "_shared",
@@ -37,6 +38,7 @@ ALLOWED = {
         "results",
         "sim",
         "study",
+        "events",
     },
 }
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ComfusionError, DataWarning
+from .events import file_events
 from .layout import check_c3d_layout
 from .parameters import first_number, point_labels, strings
 from .plate_parameters import plate_problem, plates_from_parameters
@@ -168,4 +169,5 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
         manufacturer=manufacturer[0] if manufacturer else None,
         software=software[0] if software else None,
         notes=tuple(notes),
+        events=file_events(params, c3d["header"]),
     )

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ComfusionError
+from .events import FileEvent
 
 __all__ = ["SUPPORTED_PLATE_TYPES", "ForcePlate", "SubjectInfo", "Trial", "strip_prefix"]
 
@@ -81,6 +82,7 @@ class Trial:
     manufacturer: str | None = None
     software: str | None = None
     notes: tuple[str, ...] = ()  # what the reader had to work around
+    events: tuple[FileEvent, ...] = ()  # the file's EVENT section (or header events)
 
     @property
     def n_frames(self) -> int:
