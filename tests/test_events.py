@@ -127,6 +127,13 @@ def test_file_events_from_the_event_group_and_the_header():
     ]
 
 
+def test_malformed_event_parameters_give_no_events_rather_than_an_error():
+    assert file_events({"EVENT": {"USED": {"value": ["many"]}}}, {}) == ()
+    times = np.array([[0.0, 0.0, 0.0], [1.5, np.nan, 2.0]])
+    params = {"EVENT": {"USED": {"value": [5]}, "TIMES": {"value": times}, "LABELS": {"value": []}}}
+    assert [(e.label, e.time_s) for e in file_events(params, {})] == [("", 1.5), ("", 2.0)]
+
+
 def test_read_events_keeps_the_file_clock_and_drops_events_outside(tmp_path):
     trial = _plate_trial(np.zeros(1000))
     shifted = Trial(

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .parameters import number_array, parameter_value, strings
+from .parameters import first_number, number_array, strings
 
 __all__ = ["FileEvent", "file_events"]
 
@@ -49,8 +49,8 @@ def _event_times(params: dict, count: int) -> np.ndarray:
 
 
 def _parameter_events(params: dict) -> tuple[FileEvent, ...]:
-    used = parameter_value(params, "EVENT", "USED")
-    count = int(np.asarray(used).ravel()[0]) if used is not None and np.size(used) else 0
+    used = first_number(params, "EVENT", "USED")  # None when absent or not a number
+    count = int(used) if used is not None and 0 < used < 1e6 else 0
     if count <= 0:
         return ()
     times = _event_times(params, count)
