@@ -1,8 +1,9 @@
 """The ``GaitEvent`` type and the clock events live on.
 
 A gait event is a foot strike or a foot off of one side, with where it came from. Its time is on
-the C3D file's clock, the convention of the ``EVENT`` section (and of Vicon, Qualisys, Motion
-Analysis): point frame number ``f`` (1-based) is at ``(f - 1) / rate``. A trial that starts at
+the C3D file's clock, the clock of its ``EVENT`` section: point frame number ``f`` (1-based) is
+at ``(f - 1) / rate`` (the Vicon and Qualisys events of the real trials agree with their plates
+on this clock to 1-2 frames). A trial that starts at
 frame 286 therefore has its first row at 2.85 s (100 Hz), and an event read from a file and
 written back keeps its time. ``frame`` is the C3D frame number nearest the event (the ``frame``
 column of the output contract).

@@ -2,8 +2,8 @@
 
 What is read is kept as the file says it (label, context, time); what an event means (a foot
 strike of the left foot, ...) is decided in ``comfusion.events``. Times are seconds on the file's
-clock, the C3D convention that Vicon, Qualisys and Motion Analysis follow: point frame number ``f``
-(1-based) is at ``(f - 1) / POINT:RATE``, whatever the trial's first frame.
+clock: point frame number ``f`` (1-based) is at ``(f - 1) / POINT:RATE``, whatever the trial's
+first frame (the Vicon and Qualisys trials of ../shared/data agree with their plates so).
 
 Input: ezc3d's ``c3d["parameters"]`` and ``c3d["header"]`` dictionaries. Imports only the
 parameter accessors of this package.
