@@ -18,6 +18,7 @@ from typing import Any
 from .errors import ComfusionError
 
 __all__ = [
+    "C3D_COM_LABELS",
     "CROSSOVERS",
     "FLIGHT_THRESHOLD_N",
     "HIPS",
@@ -37,6 +38,8 @@ CROSSOVERS = ("auto", "fixed", "paper", "prior", "optimal")
 TABLES = ("dumas", "deleva")
 SEXES = ("male", "female")
 HIPS = ("harrington", "davis")
+# The points the C3D copy adds (fused, kinematic): Plug-in Gait's name for the CoM, and ours.
+C3D_COM_LABELS = "CentreOfMass,CentreOfMassKin"
 # |f| below this (N) is flight: the central axis is undefined (paper, section VI-B).
 FLIGHT_THRESHOLD_N = 100.0
 
@@ -160,6 +163,15 @@ class Options:
         False, "--segments", "Also output each segment's CoM (its mass goes in the record)."
     )
 
+    c3d_com_labels: str = _setting(
+        C3D_COM_LABELS,
+        "--c3d-com-labels",
+        "Labels of the fused and kinematic CoM points of --format c3d, as FUSED,KIN (the file's "
+        "subject prefix is added where its labels use one).",
+        record="c3d_com_labels",
+        label="C3D point labels",
+    )
+
     def __post_init__(self) -> None:
         for spec in dataclasses.fields(self):
             choices = setting_info(spec.name).choices
@@ -182,6 +194,20 @@ class Options:
                 raise ComfusionError(f"{setting_info(name).flag} must be positive")
         if self.max_gap_frames < 0:
             raise ComfusionError("--max-gap must not be negative")
+        self.c3d_com_label_pair()
+
+    def c3d_com_label_pair(self) -> tuple[str, str]:
+        """The two labels of ``c3d_com_labels`` (fused, kinematic); ComfusionError when the
+        setting is not two distinct C3D labels (1-32 characters, no comma, colon or blank)."""
+        names = [name.strip() for name in self.c3d_com_labels.split(",")]
+        valid = len(names) == 2 and names[0] != names[1]
+        valid = valid and all(0 < len(n) <= 32 and not set(n) & set(":, \t") for n in names)
+        if not valid:
+            raise ComfusionError(
+                f"--c3d-com-labels {self.c3d_com_labels!r} is not two distinct labels FUSED,KIN "
+                "(1-32 characters each, no colon or blank)"
+            )
+        return names[0], names[1]
 
     def recorded(self) -> dict[str, Any]:
         """The settings recorded in the provenance, by their provenance key."""

@@ -201,14 +201,14 @@ def process_task(task: Task) -> TaskResult:
         from ..pipeline import estimate
         from ..results import csv_text, write_estimate
 
+        text = None
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", DataWarning)
             result_estimate = estimate(task.trial, task.options)
-        text = None
-        if task.output is None and not task.return_estimate:
-            text = csv_text(result_estimate)  # -o -: the parent writes it to its stdout
-        elif task.output is not None:
-            write_estimate(result_estimate, task.output, task.fmt, task.fingerprint)
+            if task.output is None and not task.return_estimate:
+                text = csv_text(result_estimate)  # -o -: the parent writes it to its stdout
+            elif task.output is not None:
+                write_estimate(result_estimate, task.output, task.fmt, task.fingerprint)
         result = _summary(task, result_estimate, time.perf_counter() - start)
         result.stdout_text = text
         if task.return_estimate and task.output is None:
