@@ -146,14 +146,14 @@ def test_c3d_output_is_readable_by_viewers_and_by_us(tmp_path):
     assert cli("run", walk, "--format", "c3d", "-o", out).exit_code == 0
     copy = read_trial(out)
     original = read_trial(walk)
-    fused = copy.point("COM_FUSED")
-    kin = copy.point("COM_KIN")
+    fused = copy.point("CentreOfMass")
+    kin = copy.point("CentreOfMassKin")
     csv = pd.read_csv(pd.io.common.StringIO(cli("run", walk, "-o", "-", "--quiet").stdout))
     np.testing.assert_allclose(fused[:, 2], csv["com_z"], atol=2e-4)  # float32 in mm
     np.testing.assert_allclose(kin[:, 0], csv["kin_x"], atol=2e-4)
     assert copy.n_frames == original.n_frames and len(copy.plates) == len(original.plates)
     labels = ezc3d.c3d(str(out))["parameters"]["POINT"]["LABELS"]["value"]
-    assert "COM_FUSED" in labels and "COM_KIN" in labels
+    assert "CentreOfMass" in labels and "CentreOfMassKin" in labels
 
 
 def crash_on_corrupt(task: Task):

@@ -60,6 +60,7 @@ class TaskResult:
     seconds: float | None = None
     error: str | None = None
     warnings: list[str] = dataclasses.field(default_factory=list)
+    notes: list[str] = dataclasses.field(default_factory=list)  # the run's notes (-V, the log)
     estimate: object | None = None  # only when the parent must write it
     stdout_text: str | None = None  # the CSV for -o -, written by the parent
 
@@ -86,6 +87,36 @@ def _is_c3d(path: Path) -> bool:
     return path.suffix.lower() == ".c3d" and not path.name.lower().endswith(".com.c3d")
 
 
+def _trials_in(folder: Path) -> list[Path]:
+    """The C3D trials under ``folder`` (recursively, sorted). Symbolic links to folders are not
+    followed (a loop or a second copy of a session) and dangling links are skipped; each is
+    named in one warning line."""
+    import warnings
+
+    from ..errors import DataWarning
+
+    trials = []
+    for root, folders, files in os.walk(folder):
+        for name in sorted(folders):
+            if os.path.islink(os.path.join(root, name)):
+                warnings.warn(
+                    f"{os.path.join(root, name)}: a symbolic link to a folder, not followed",
+                    DataWarning,
+                    stacklevel=2,
+                )
+        for name in files:
+            path = Path(root, name)
+            if not _is_c3d(path):
+                continue
+            if path.is_symlink() and not path.exists():
+                warnings.warn(
+                    f"{path}: a dangling symbolic link, skipped", DataWarning, stacklevel=2
+                )
+            elif path.is_file():
+                trials.append(path)
+    return sorted(trials)
+
+
 def expand_inputs(inputs: Iterable[str]) -> list[tuple[Path, Path]]:
     """Files, folders (searched recursively for ``*.c3d``, any case) and glob patterns ->
     (trial, path relative to its input root) pairs, in a stable order without duplicates.
@@ -102,7 +133,7 @@ def expand_inputs(inputs: Iterable[str]) -> list[tuple[Path, Path]]:
     for item in inputs:
         path = Path(item)
         if path.is_dir():
-            for trial in sorted(p for p in path.rglob("*") if p.is_file() and _is_c3d(p)):
+            for trial in _trials_in(path):
                 add(trial, trial.relative_to(path))
         elif glob.has_magic(item):
             base = Path(item.split("*")[0].split("?")[0].split("[")[0])
@@ -160,9 +191,16 @@ def plan_tasks(
     return tasks, None
 
 
-def is_up_to_date(task: Task) -> bool:
-    """An output newer than its trial, made with the same settings fingerprint."""
-    if task.output is None or not task.output.exists() or not task.trial.exists():
+def is_up_to_date(task: Task, study: Path | None = None, groups: dict | None = None) -> bool:
+    """An output made with the same settings fingerprint from the trial as it is now: for CSV
+    and C3D a sidecar record and an output newer than the trial; for HDF5 (a file per trial, or
+    the group of ``study``) the group's fingerprint and its source's mtime (or SHA-256).
+    ``groups`` (``results.hdf5_writer.current_groups`` of the file) saves reading it again."""
+    if not task.trial.exists():
+        return False
+    if task.fmt == "hdf5":
+        return _group_is_current(task, task.output or study, groups)
+    if task.output is None or not task.output.exists():
         return False
     sidecar = sidecar_path(task.output)
     try:
@@ -171,6 +209,23 @@ def is_up_to_date(task: Task) -> bool:
         return False
     newer = task.output.stat().st_mtime >= task.trial.stat().st_mtime
     return newer and record.get("fingerprint") == task.fingerprint
+
+
+def _group_is_current(task: Task, file: Path | None, groups: dict | None) -> bool:
+    if file is None:
+        return False
+    if groups is None:
+        from ..results.hdf5_writer import current_groups
+
+        groups = current_groups(file)
+    record = groups.get(str(task.trial))
+    if not record or record.get("fingerprint") != task.fingerprint:
+        return False
+    if record.get("source_mtime_ns") == task.trial.stat().st_mtime_ns:
+        return True
+    from .._shared.files import file_sha256
+
+    return record.get("source_sha256") == file_sha256(task.trial)
 
 
 def _summary(task: Task, estimate, seconds: float) -> TaskResult:
@@ -211,6 +266,7 @@ def process_task(task: Task) -> TaskResult:
                 write_estimate(result_estimate, task.output, task.fmt, task.fingerprint)
         result = _summary(task, result_estimate, time.perf_counter() - start)
         result.stdout_text = text
+        result.notes = [" ".join(str(note).split()) for note in result_estimate.notes]
         if task.return_estimate and task.output is None:
             result.estimate = result_estimate
         result.warnings = [
@@ -221,6 +277,8 @@ def process_task(task: Task) -> TaskResult:
         message = str(error.with_path(task.trial))
     except MemoryError:
         message = f"{task.trial}: out of memory"
+    except OSError as error:  # a full disk, a read-only folder: say which output
+        message = _os_error_message(task, error)
     except Exception as error:  # a bug or a library failure: still one line
         message = f"{task.trial}: unexpected {type(error).__name__}: {error}"
     return TaskResult(
@@ -229,6 +287,18 @@ def process_task(task: Task) -> TaskResult:
         error=" ".join(message.split()),
         seconds=round(time.perf_counter() - start, 3),
     )
+
+
+def _os_error_message(task: Task, error: OSError) -> str:
+    import errno
+
+    cause = error.strerror or str(error)
+    full = error.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG)
+    if task.output is not None and (
+        full or str(error.filename or "").startswith(str(task.output.parent))
+    ):
+        return f"{task.trial}: cannot write {task.output}: {cause}"
+    return f"{task.trial}: {cause}" + (f" ({error.filename})" if error.filename else "")
 
 
 def _crashed(task: Task, detail: str) -> TaskResult:
@@ -264,8 +334,15 @@ def run_tasks(
         _run_in_pool(tasks, max(1, min(jobs, len(tasks))), on_result, worker)
 
 
+def _pool(jobs: int, context) -> futures.ProcessPoolExecutor:
+    """Workers that end when the batch dies (``lifeline``)."""
+    from .lifeline import worker_started
+
+    return futures.ProcessPoolExecutor(jobs, mp_context=context, initializer=worker_started)
+
+
 def _run_alone(task: Task, context, worker) -> TaskResult:
-    with futures.ProcessPoolExecutor(1, mp_context=context) as pool:
+    with _pool(1, context) as pool:
         started = time.monotonic()
         try:
             return pool.submit(worker, task).result(timeout=_time_limit(task))
@@ -295,6 +372,7 @@ def _time_limit(task: Task) -> float:
 # What a worker imports to process a trial: loaded once in the fork server, so that every
 # worker forked from it starts with them (a batch then pays the imports once, not per worker).
 _WORKER_MODULES = [
+    "comfusion.app.lifeline",  # first: the fork server watches the batch from the start
     "ezc3d",
     "comfusion.app.batch",
     "comfusion.pipeline",
@@ -315,8 +393,11 @@ def _worker_context():
     user set the thread counts."""
     import multiprocessing
 
+    from .lifeline import BATCH_PID_VARIABLE
+
     for name in _SINGLE_THREADED:
         os.environ.setdefault(name, "1")
+    os.environ[BATCH_PID_VARIABLE] = str(os.getpid())  # the fork server and workers watch it
     if os.name == "nt":
         return multiprocessing.get_context("spawn")
     context = multiprocessing.get_context("forkserver")
@@ -331,7 +412,7 @@ def _run_in_pool(tasks: list[Task], jobs: int, on_result, worker) -> None:
     queue = collections.deque(tasks)
     while queue:
         suspects: list[Task] = []
-        with futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
+        with _pool(jobs, context) as pool:
             in_flight: dict[futures.Future, tuple[Task, float]] = {}
             while (queue or in_flight) and not suspects:
                 while queue and len(in_flight) < jobs:

@@ -23,6 +23,21 @@ def _one_line_warnings(message, category, filename, lineno, file=None, line=None
     click.echo(f"comfusion: {prefix}: {' '.join(str(message).split())}", err=True)
 
 
+EXIT_BROKEN_PIPE = 128 + 13  # as a shell reports a program stopped by SIGPIPE
+
+
+def silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's exit flush does not complain."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+
+
 def _handles_errors(command):
     """Turn a ComfusionError (or any crash) into one line on stderr and exit status 1.
 
@@ -39,6 +54,9 @@ def _handles_errors(command):
                 traceback.print_exc()
             click.echo(f"comfusion: error: {error}", err=True)
             sys.exit(1)
+        except BrokenPipeError:  # the reader of our stdout went away (`| head`): end quietly
+            silence_stdout()
+            sys.exit(EXIT_BROKEN_PIPE)
         except (KeyboardInterrupt, click.exceptions.Exit, click.ClickException):
             raise
         except Exception as error:  # a bug or a library crash: still one line
@@ -153,21 +171,41 @@ class _LazyOptionsCommand(click.Command):
 @click.option("--jobs", type=int, default=None, help="Worker processes [default: CPU count].")
 @click.option("--dask", "dask_address", help="Submit to a Dask scheduler at this address.")
 @click.option("--overwrite", is_flag=True, help="Redo trials whose output is up to date.")
-@click.option("--quiet", is_flag=True, help="No progress bar and no per-trial lines.")
-@click.option("--log-json", type=click.Path(dir_okay=False), help="One JSON line per trial.")
+@click.option(
+    "-q", "--quiet", is_flag=True, help="Errors only: no progress line, trial lines or warnings."
+)
+@click.option(
+    "-V", "--verbose", is_flag=True, help="Also each trial's notes (fallbacks, zeroing) and time."
+)
+@click.option(
+    "--log-json", type=click.Path(dir_okay=False), help="One JSON line per trial (all warnings)."
+)
 @_handles_errors
-def run(inputs, output, fmt, jobs, dask_address, overwrite, quiet, log_json, **settings) -> None:
+def run(
+    inputs, output, fmt, jobs, dask_address, overwrite, quiet, verbose, log_json, **settings
+) -> None:
     """Estimate the centre of mass of C3D trials (files, folders, globs) and write the results.
 
+    INPUTS are C3D files, folders (searched recursively) or glob patterns; - or @- reads trial
+    paths from standard input and @FILE from FILE, one per line.
+
     Exit status: 0 when every trial was done (or was up to date), 1 when some trial failed (the
-    others are still written; a summary says which and why), 2 for a usage error.
+    others are still written; a summary says which and why) or an output could not be written,
+    2 for a usage error, 141 when standard output was closed by its reader.
     """
     from ..options import Options
     from .runner import RunControls, run_command
 
+    if quiet and verbose:
+        raise click.UsageError("--quiet and --verbose exclude each other")
     options = Options(**{name: value for name, value in settings.items() if value is not None})
     controls = RunControls(
-        jobs=jobs, dask_address=dask_address, overwrite=overwrite, quiet=quiet, log_json=log_json
+        jobs=jobs,
+        dask_address=dask_address,
+        overwrite=overwrite,
+        quiet=quiet,
+        verbose=verbose,
+        log_json=log_json,
     )
     sys.exit(run_command(inputs, output, fmt, options, controls))
 

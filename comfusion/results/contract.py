@@ -18,6 +18,7 @@ __all__ = [
     "DECIMALS",
     "FORMATS",
     "HDF5_DATASETS",
+    "HDF5_FRESHNESS",
     "HDF5_VECTORS",
     "OUTPUT_SUFFIXES",
     "PROVENANCE_KEYS",
@@ -54,6 +55,9 @@ DECIMALS = {"time": 6, "com": 6, "kin": 6, "cp": 6, "cop": 6, "acc": 5, "grf": 3
 # HDF5: one group per trial holding these datasets (vectors N x 3, masks int8).
 HDF5_VECTORS = ("time", *VECTORS)
 HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete")
+# Group attributes that tell whether a group is current: a rerun with the same settings skips a
+# trial whose group has its fingerprint and its source's mtime (or, if touched, SHA-256).
+HDF5_FRESHNESS = ("fingerprint", "source_sha256", "source_mtime_ns")
 # `comfusion run` writes <trial stem><suffix> per trial.
 OUTPUT_SUFFIXES = {"csv": ".com.csv", "hdf5": ".com.h5", "c3d": ".com.c3d"}
 FORMATS = tuple(OUTPUT_SUFFIXES)

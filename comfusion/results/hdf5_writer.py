@@ -1,24 +1,30 @@
 """HDF5 study files: one group per trial (named after the trial's stem), the contract's datasets
-with their units, the provenance record as group attributes.
+with their units, the provenance record as group attributes, and what tells whether a group is
+current (settings fingerprint, the source's mtime and SHA-256).
 
-The whole file is written through a temporary copy and renamed into place, so an interrupted run
-leaves the previous study intact.
+The file is built in memory (HDF5 on a Python buffer) and written through a temporary file that
+is renamed into place: a full disk is then an ordinary OSError from a Python write (HDF5's own
+I/O on a full disk crashed the process), an interrupted run leaves the previous study intact,
+and writers of one study take turns under a lock file beside it (no batch loses the groups
+of another).
 """
 
 from __future__ import annotations
 
+import io
 import json
-import shutil
+import os
 from pathlib import Path
 
 import numpy as np
 
-from .._shared.files import atomic_path
+from .._shared.files import atomic_path, file_lock
+from ..errors import ComfusionError
 from ..pipeline import Estimate
-from .contract import HDF5_VECTORS, UNITS
+from .contract import HDF5_FRESHNESS, HDF5_VECTORS, UNITS
 from .provenance import provenance
 
-__all__ = ["write_hdf5"]
+__all__ = ["current_groups", "write_hdf5"]
 
 
 def _attribute(value):
@@ -55,6 +61,36 @@ def _write_group(handle, estimate: Estimate, record: dict, name: str) -> None:
         if key != "units":
             group.attrs[key] = _attribute(value)
     group.attrs["units"] = "frame 1; time s; com kin cp cop m; acc m/s^2; grf N"
+    group.attrs["source_mtime_ns"] = _mtime_ns(estimate.path)
+
+
+def _mtime_ns(path) -> int:
+    try:
+        return os.stat(path).st_mtime_ns
+    except OSError:
+        return -1
+
+
+def current_groups(study: str | Path) -> dict[str, dict]:
+    """The freshness attributes (``HDF5_FRESHNESS``: fingerprint, source_sha256,
+    source_mtime_ns) of every group of ``study``, by source path; empty when there is no
+    readable study."""
+    study = Path(study)
+    if not study.is_file():
+        return {}
+    import h5py
+
+    try:
+        with h5py.File(study, "r") as handle:
+            return {
+                str(group.attrs.get("source", "")): {
+                    key: group.attrs.get(key) for key in HDF5_FRESHNESS
+                }
+                for group in handle.values()
+                if isinstance(group, h5py.Group)
+            }
+    except OSError:  # not an HDF5 file (yet): it will be replaced
+        return {}
 
 
 def _group_name(handle, estimate: Estimate) -> str:
@@ -68,25 +104,37 @@ def _group_name(handle, estimate: Estimate) -> str:
 
 
 def write_hdf5(
-    estimates: list[tuple[Estimate, str | None]], destination: str | Path, *, fresh: bool = False
+    estimates: list[tuple[Estimate, str | None]],
+    destination: str | Path,
+    *,
+    fresh: bool = False,
+    on_wait=None,
 ) -> list[str]:
     """Write (estimate, fingerprint) pairs as groups of one HDF5 file, atomically.
 
-    An existing file is copied and extended (groups of the same trial are replaced) unless
-    ``fresh``. Returns the group names."""
+    An existing file is read and extended (groups of the same trial are replaced) unless
+    ``fresh``; the read-modify-write holds the study's lock (``on_wait()`` is called when
+    another writer holds it). Returns the group names. A full disk raises OSError and leaves
+    the previous file as it was."""
     import h5py
 
     destination = Path(destination)
     names = []
-    with atomic_path(destination, suffix=".h5.part") as temporary:
+    with file_lock(destination, on_wait=on_wait):
+        image = io.BytesIO()
         if destination.exists() and not fresh:
-            shutil.copyfile(destination, temporary)
-            mode = "a"
-        else:
-            mode = "w"
-        with h5py.File(temporary, mode) as handle:
+            image.write(destination.read_bytes())
+        mode = "r+" if image.tell() else "w"
+        image.seek(0)
+        try:
+            handle = h5py.File(image, mode)
+        except OSError as error:
+            raise ComfusionError(f"{destination}: not an HDF5 file ({error})") from None
+        with handle:
             for estimate, fingerprint in estimates:
                 name = _group_name(handle, estimate)
                 _write_group(handle, estimate, provenance(estimate, fingerprint), name)
                 names.append(name)
+        with atomic_path(destination, suffix=".h5.part") as temporary, open(temporary, "wb") as out:
+            out.write(image.getbuffer())
     return names

@@ -15,9 +15,12 @@ from .provenance import provenance, write_sidecar
 __all__ = ["write_estimate"]
 
 
-def write_estimate(estimate: Estimate, output: str | Path | None, fmt: str, fingerprint: str):
+def write_estimate(
+    estimate: Estimate, output: str | Path | None, fmt: str, fingerprint: str, events=()
+):
     """Write one trial's result in ``fmt`` (csv, hdf5 or c3d) to ``output`` (None: the CSV to
-    stdout), with its provenance record (a sidecar for csv and c3d, attributes for hdf5)."""
+    stdout), with its provenance record (a sidecar for csv and c3d, attributes for hdf5).
+    ``events`` (gait events, see ``write_c3d_copy``) replace the C3D copy's own when given."""
     if output is None:
         write_csv(estimate, "-")
         return
@@ -25,7 +28,7 @@ def write_estimate(estimate: Estimate, output: str | Path | None, fmt: str, fing
     if fmt == "csv":
         write_csv(estimate, output)
     elif fmt == "c3d":
-        write_c3d_copy(estimate, output)
+        write_c3d_copy(estimate, output, events=events)
     elif fmt == "hdf5":
         write_hdf5([(estimate, fingerprint)], output, fresh=True)
         return
