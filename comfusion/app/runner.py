@@ -196,6 +196,7 @@ def run_command(inputs, output, fmt: str, options, controls: RunControls) -> int
     terminal = _Terminal(len(to_run), controls)
     study_estimates = []
     stopped: str | None = None
+    study_written = True
 
     def on_result(result: TaskResult) -> None:
         results.append(result)
@@ -231,10 +232,10 @@ def run_command(inputs, output, fmt: str, options, controls: RunControls) -> int
             if study is not None and study_estimates:
                 _write_study(study_estimates, study, terminal)
         except ComfusionError as error:
-            stopped = stopped or str(error)
+            stopped, study_written = stopped or str(error), False
         finally:
             log.close()
-    return _summarise(results, study, controls, stopped)
+    return _summarise(results, study if study_written else None, controls, stopped)
 
 
 def _write_study(estimates, study: Path, terminal: _Terminal) -> None:

@@ -211,7 +211,8 @@ def _check_written(path: Path, c3d) -> None:
     expected = (data_block - 1) * 512 + 4 * (4 * points.shape[1] * points.shape[2] + analogs.size)
     if size < expected:
         raise OSError(
-            errno.ENOSPC, f"the C3D copy was cut short ({size} of {expected} bytes written)"
+            errno.ENOSPC,
+            f"the C3D copy was cut short, {size} of {expected} bytes written (is the disk full?)",
         )
 
 

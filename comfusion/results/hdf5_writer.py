@@ -11,6 +11,7 @@ of another).
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -113,14 +114,16 @@ def write_hdf5(
     """Write (estimate, fingerprint) pairs as groups of one HDF5 file, atomically.
 
     An existing file is read and extended (groups of the same trial are replaced) unless
-    ``fresh``; the read-modify-write holds the study's lock (``on_wait()`` is called when
-    another writer holds it). Returns the group names. A full disk raises OSError and leaves
-    the previous file as it was."""
+    ``fresh``; the read-modify-write holds the study's lock (``.<name>.lock`` beside it;
+    ``on_wait()`` is called when another writer holds it). Returns the group names. A full
+    disk raises OSError and leaves the previous file as it was."""
     import h5py
 
     destination = Path(destination)
     names = []
-    with file_lock(destination, on_wait=on_wait):
+    # a study is read, extended and replaced: writers take turns (a fresh file just replaces)
+    lock = contextlib.nullcontext() if fresh else file_lock(destination, on_wait=on_wait)
+    with lock:
         image = io.BytesIO()
         if destination.exists() and not fresh:
             image.write(destination.read_bytes())
