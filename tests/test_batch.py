@@ -266,3 +266,59 @@ def test_a_trial_that_hangs_is_stopped_and_the_others_go_on(session, tmp_path, m
     assert len(results) == 4
     assert by_name["walk.c3d"].status == "failed" and "stopped after" in by_name["walk.c3d"].error
     assert by_name["STAND.C3D"].status == "done"
+
+
+def test_hdf5_rerun_is_skipped_when_every_group_is_current(session, tmp_path):
+    folder = tmp_path / "good"
+    folder.mkdir()
+    shutil.copy(session / "walk.c3d", folder / "walk.c3d")
+    shutil.copy(session / "day2" / "STAND.C3D", folder / "STAND.C3D")
+    study = tmp_path / "study.h5"
+    first = cli("run", folder, "--format", "hdf5", "-o", study, "--jobs", 1)
+    assert first.exit_code == 0 and "2 done" in first.stderr
+    with h5py.File(study) as handle:
+        attributes = dict(handle["walk"].attrs)
+    assert attributes["source_mtime_ns"] == (folder / "walk.c3d").stat().st_mtime_ns
+    assert len(attributes["source_sha256"]) == 64 and attributes["fingerprint"]
+    before = study.read_bytes()
+    again = cli("run", folder, "--format", "hdf5", "-o", study)
+    assert again.exit_code == 0 and "0 done, 2 skipped (up to date)" in again.stderr
+    assert study.read_bytes() == before
+    os.utime(folder / "walk.c3d", ns=(1, 10**18))  # touched, same bytes: the SHA says current
+    touched = cli("run", folder, "--format", "hdf5", "-o", study)
+    assert "0 done, 2 skipped" in touched.stderr
+    (folder / "walk.c3d").write_bytes((session / "walk.c3d").read_bytes())  # rewritten
+    changed = cli("run", folder, "--format", "hdf5", "-o", study, "--f1", 3.0)
+    assert "2 done" in changed.stderr  # new settings: both redone
+    one = cli(
+        "run", folder / "walk.c3d", "--format", "hdf5", "-o", study, "--f1", 3.0, "--overwrite"
+    )
+    assert "1 done" in one.stderr
+    with h5py.File(study) as handle:
+        assert set(handle) == {"walk", "STAND"}  # --overwrite redoes, it keeps the others
+
+
+def test_per_trial_hdf5_rerun_is_skipped(tmp_path):
+    walk, _ = simulated("treadmill-walk", 4.0, seed=41)
+    out = tmp_path / "out"
+    assert cli("run", walk, "--format", "hdf5", "-o", f"{out}/").exit_code == 0
+    again = cli("run", walk, "--format", "hdf5", "-o", f"{out}/")
+    assert "1 skipped (up to date)" in again.stderr
+
+
+def test_hdf5_reads_into_pandas_as_the_readme_says(session, tmp_path):
+    """h5py and pandas as documented (pandas.read_hdf reads PyTables' own layout only)."""
+    study = tmp_path / "study.h5"
+    cli("run", session / "walk.c3d", "--format", "hdf5", "-o", study)
+    with h5py.File(study, "r") as h5:
+        group = h5["walk"]
+        table = pd.DataFrame(
+            {f"com_{axis}": group["com"][:, k] for k, axis in enumerate("xyz")},
+            index=pd.Index(group["time"][:], name="time"),
+        )
+        units = group["com"].attrs["units"]
+    csv = pd.read_csv(
+        pd.io.common.StringIO(cli("run", session / "walk.c3d", "-o", "-", "-q").stdout)
+    )
+    np.testing.assert_allclose(table["com_x"].to_numpy(), csv["com_x"], atol=1e-6)
+    assert units == "m"
