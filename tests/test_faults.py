@@ -26,7 +26,7 @@ import pandas as pd
 import pytest
 from sim_trials import simulated
 
-from comfusion._shared.files import atomic_path, remove_stale_temporaries
+from comfusion._shared.files import atomic_path, remove_stale_temporaries, writer_tag
 from comfusion.app.batch import Task, expand_inputs, process_task, settings_fingerprint
 from comfusion.app.runner import _JsonLog
 from comfusion.errors import ComfusionError, DataWarning
@@ -437,12 +437,15 @@ def test_two_batches_writing_one_study_lose_no_group(folder, tmp_path):
 def test_stale_temporaries_of_dead_writers_are_removed(tmp_path, one_estimate):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    stale = tmp_path / f".study.h5.{dead.pid}.abc123.h5.part"
+    stale = tmp_path / f".study.h5.{writer_tag(dead.pid)}.abc123.h5.part"
     stale.write_bytes(b"half a study")
-    mine = tmp_path / f".study.h5.{os.getpid()}.def456.h5.part"
+    mine = tmp_path / f".study.h5.{writer_tag()}.def456.h5.part"
     mine.write_bytes(b"in progress")
+    elsewhere = tmp_path / f".study.h5.{dead.pid}@another-host.ghi789.h5.part"
+    elsewhere.write_bytes(b"another machine's, on a shared drive")
     assert remove_stale_temporaries(tmp_path / "study.h5") == [stale]
-    assert mine.exists()
+    assert mine.exists() and elsewhere.exists()
+    elsewhere.unlink()
     mine.unlink()
     stale.write_bytes(b"half a study")
     write_hdf5([(one_estimate, "f")], tmp_path / "study.h5")

@@ -4,8 +4,8 @@ Every output comfusion writes goes through :func:`atomic_path`: a temporary file
 destination, flushed to disk, given the permissions a new file of the user would have (the
 umask is honoured: ``tempfile.mkstemp`` alone would leave mode 0600), then renamed onto the
 destination. An interrupted run never leaves a truncated file under a final name; the
-temporary's name carries the writer's process id, so that a later write of the same destination
-removes the temporaries of writers that died (kill -9) instead of leaving them forever.
+temporary's name carries the writer's process id and host, so that a later write of the same
+destination removes the temporaries of writers that died (kill -9) instead of leaving them.
 :func:`file_lock` serialises writers of one file (an HDF5 study shared by two batches).
 """
 
@@ -15,6 +15,7 @@ import contextlib
 import errno
 import hashlib
 import os
+import socket
 import tempfile
 import time
 from collections.abc import Iterator
@@ -27,6 +28,7 @@ __all__ = [
     "new_file_mode",
     "pid_alive",
     "remove_stale_temporaries",
+    "writer_tag",
 ]
 
 
@@ -52,17 +54,25 @@ def pid_alive(pid: int) -> bool:
         return True
 
 
+def writer_tag(pid: int | None = None) -> str:
+    """``<pid>@<host>``: who writes a temporary (the host, because on a shared drive another
+    machine's process ids mean nothing here)."""
+    host = "".join(c if c.isalnum() or c == "-" else "-" for c in socket.gethostname()) or "host"
+    return f"{os.getpid() if pid is None else pid}@{host}"
+
+
 def remove_stale_temporaries(destination: str | Path) -> list[Path]:
-    """Remove the temporaries of ``destination`` left by writers that no longer run (their
-    process id is in the name: ``.<name>.<pid>.<random><suffix>``); returns what was removed."""
+    """Remove the temporaries of ``destination`` left by writers of this host that no longer
+    run (``.<name>.<pid>@<host>.<random><suffix>``); returns what was removed."""
     destination = Path(destination)
     removed = []
+    host = writer_tag().split("@", 1)[1]
     try:
-        siblings = list(destination.parent.glob(f".{destination.name}.*"))
+        siblings = list(destination.parent.glob(f".{destination.name}.*@{host}.*"))
     except OSError:
         return removed
     for path in siblings:
-        head = path.name[len(destination.name) + 2 :].split(".", 1)[0]
+        head = path.name[len(destination.name) + 2 :].split("@", 1)[0]
         if not head.isdigit() or path.name.endswith(".lock"):
             continue
         if int(head) != os.getpid() and not pid_alive(int(head)):
@@ -82,7 +92,7 @@ def atomic_path(destination: str | Path, suffix: str = ".part") -> Iterator[Path
     destination.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(destination)
     handle, name = tempfile.mkstemp(
-        prefix=f".{destination.name}.{os.getpid()}.", suffix=suffix, dir=destination.parent
+        prefix=f".{destination.name}.{writer_tag()}.", suffix=suffix, dir=destination.parent
     )
     os.close(handle)
     temporary = Path(name)
