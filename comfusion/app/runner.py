@@ -246,13 +246,13 @@ def _write_study(estimates, study: Path, terminal: _Terminal) -> None:
 
     try:
         write_hdf5(estimates, study, on_wait=waiting)
+    except TimeoutError as error:  # another writer held the lock for too long
+        raise ComfusionError(str(error)) from None
     except OSError as error:
         raise ComfusionError(
             f"cannot write the study: {error.strerror or error} (the previous file is unchanged)",
             study,
         ) from None
-    except TimeoutError as error:
-        raise ComfusionError(str(error)) from None
 
 
 def _summarise(results, study, controls: RunControls, stopped: str | None) -> int:
