@@ -629,15 +629,15 @@ def test_rigid_motion_with_the_hat_models(q, shift, table):
     trial, _ = body_trial(4)
     turn, shift = quaternion_rotation(q), np.array(shift)
     moved = replace(trial, points=trial.points @ turn.T + shift)
-    lower = load_markerset("plugin-gait-lowerbody")
-    shoulders = replace(
-        lower,
-        name="lower-shoulders",
-        hat="shoulders",
-        landmarks=MappingProxyType({**lower.landmarks, "LSHO": (("LSHO",),), "RSHO": (("RSHO",),)}),
+    shoulders = load_markerset("plugin-gait-lowerbody")  # the shoulder markers are there
+    upright = replace(
+        shoulders, name="lower-upright", rules=MappingProxyType({**shoulders.rules, "hat": ("pelvis",)})
+    )
+    thorax = replace(
+        shoulders, name="lower-thorax", rules=MappingProxyType({**shoulders.rules, "hat": ("thorax",)})
     )
     up = trial.points[0, PIG_LABELS.index("C7")] - trial.points[0, PIG_LABELS.index("LANK")]
-    for markerset, vertical in ((lower, up), (shoulders, None)):
+    for markerset, vertical in ((upright, up), (shoulders, None), (thorax, None)):
         base = compute_kinematic_com(trial, table=table, markerset=markerset, vertical=vertical)
         turned_up = None if vertical is None else turn @ vertical
         result = compute_kinematic_com(moved, table=table, markerset=markerset, vertical=turned_up)
@@ -778,14 +778,27 @@ def test_absent_and_never_seen_markers_raise_naming_all_of_them():
     keep = [i for i, x in enumerate(PIG_LABELS) if x not in ("LTHI", "SACR")]
     points = trial.points[:, keep].copy()
     labels = [PIG_LABELS[i] for i in keep]
-    points[:, labels.index("RFIN")] = np.nan
+    points[:, labels.index("RTHI")] = np.nan
     broken = replace(trial, labels=tuple(labels), points=points)
     with pytest.raises(ComfusionError) as caught:
         compute_kinematic_com(broken, markerset="plugin-gait-fullbody")
     message = str(caught.value)
-    assert "LTHI (absent)" in message and "RFIN (no valid frame)" in message
-    assert "SACR (absent) [or SACR|LPSI+RPSI]" in message
-    assert message.startswith("synthetic.c3d: ")
+    assert message.startswith("synthetic.c3d: marker set 'plugin-gait-fullbody' needs markers")
+    assert "left lateral thigh wand or thigh-cluster marker (orientation only) (LTHI)" in message
+    assert "right lateral thigh wand or thigh-cluster marker (orientation only) (RTHI): no valid" in message
+    assert "sacrum, midway between the posterior superior iliac spines (SACR|LPSI+RPSI)" in message
+
+
+def test_a_never_seen_finger_marker_falls_back_to_the_forearm_rule():
+    trial = moving_trial(10)
+    points = trial.points.copy()
+    points[:, PIG_LABELS.index("RFIN")] = np.nan
+    result = compute_kinematic_com(replace(trial, points=points))
+    assert result.rules["Rhand"] == "forearm" and result.rules["Lhand"] == "chord"
+    assert any(note.startswith("right hand: no hand marker") for note in result.notes)
+    assert result.valid.all()
+    # The hand is 0.6 % of the body: the whole-body CoM moves by millimetres at most.
+    assert np.max(np.abs(result.com - compute_kinematic_com(trial).com)) < 0.003
 
 
 def test_psis_markers_stand_in_for_the_sacrum():
@@ -815,7 +828,8 @@ def test_option_errors():
         compute_kinematic_com(trial, mass_kg=0.0)
     davis_only = replace(load_markerset("plugin-gait-fullbody"), hip=("davis",))
     with pytest.raises(ComfusionError, match="hip rule 'harrington' is not supported"):
-        compute_kinematic_com(trial, markerset=davis_only)
+        compute_kinematic_com(trial, markerset=davis_only, hip="harrington")
+    assert compute_kinematic_com(trial, markerset=davis_only).hip == "davis"  # the set's default
     with pytest.raises(ComfusionError, match="segment geometry needs the points"):
         segment_geometry({"LASI": np.zeros((1, 3))}, load_table("dumas"))
 
@@ -921,10 +935,15 @@ def test_other_real_trials_are_served_or_refused_clearly():
         real("pyorerun_running_0002.c3d"), markerset="example-qualisys-running"
     )
     assert running.valid.all() and any("LegLength not in the file" in n for n in running.notes)
-    qtm = compute_kinematic_com(real("qtm_cgm2_gait_type5_raw.c3d"))
-    assert qtm.markerset == "plugin-gait-fullbody" and qtm.valid.all()
+    with pytest.warns(DataWarning, match="segment foot_l is 0.049 m"):  # LTOE on the midfoot
+        qtm = compute_kinematic_com(real("qtm_cgm2_gait_type5_raw.c3d"))
+    assert qtm.markerset == "cgm2" and qtm.valid.all()
+    pig = compute_kinematic_com(real("qtm_cgm2_gait_type5_raw.c3d"), markerset="plugin-gait-fullbody")
+    np.testing.assert_array_equal(qtm.com, pig.com)  # same landmarks, same rules here
+    opensim = compute_kinematic_com(real("opensim_walking2.c3d"))
+    assert opensim.markerset == "anatomical-landmarks" and opensim.model == "lower+hat"
     with pytest.raises(ComfusionError, match="no built-in marker set matches"):
-        compute_kinematic_com(real("opensim_walking2.c3d"))
+        compute_kinematic_com(real("c3dorg_type4.c3d"))
 
 
 @pytest.mark.shared
@@ -970,7 +989,8 @@ def test_helen_hayes_midpoint_rule_and_swapped_duplicate_labels():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DataWarning)
         again = compute_kinematic_com(swapped)
-    messages = sorted(str(w.message).split(" were")[0] for w in caught)
+    messages = sorted(str(w.message).split(" were")[0] for w in caught if "swapped" in str(w.message))
     assert messages == ["LANK and LANM", "LKNE and LKNM", "RANK and RANM", "RKNE and RKNM"]
+    assert sum("ONE segment (HAT" in str(w.message) for w in caught) == 1  # said once
     np.testing.assert_allclose(again.com, result.com, atol=1e-12)
     assert sum("were swapped" in note for note in again.notes) == 4

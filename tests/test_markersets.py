@@ -84,7 +84,7 @@ def test_builtin_models_and_rules():
     assert len(full.segments) == 15 and "head_neck" in full.segments and "foot_l" in full.segments
     assert "RBAK" not in full.required_landmarks  # it only tells left from right
     lower = load_markerset("plugin-gait-lowerbody")
-    assert lower.model == "lower+hat" and lower.hat == "pelvis"
+    assert lower.model == "lower+hat" and lower.rules["hat"] == ("shoulders", "thorax", "pelvis")
     assert lower.segments[:2] == ("hat", "pelvis") and len(lower.segments) == 8
     helen = load_markerset("helen-hayes")
     assert (helen.knee, helen.ankle, helen.hat) == ("midpoint", "midpoint", "shoulders")
@@ -114,7 +114,7 @@ def test_load_from_path_and_unknown_names(tmp_path):
         (lambda t: t.replace('name = "tiny"', 'name = ""'), "'name' must be"),
         (lambda t: t.replace('"lower+hat"', '"upper"'), "'model' must be one of"),
         (lambda t: t.replace('knee = "midpoint"', 'knee = "kad"'), "rules.knee must be"),
-        (lambda t: t.replace('hip = "davis"', 'hip = ["bell"]'), "rules.hip must list"),
+        (lambda t: t.replace('hip = "davis"', 'hip = ["bell"]'), "rules.hip must be one of"),
         (lambda t: t.replace('LASI = "LA"', 'LASIS = "LA"'), "unknown landmark 'LASIS'"),
         (lambda t: t.replace('LASI = "LA"', ""), "not mapped: LASI"),
         (lambda t: t.replace('LTOE = "LT"', "LTOE = []"), "LTOE: needs at least one label"),
@@ -150,7 +150,9 @@ def test_alternatives_and_centroids_resolve_in_order():
     assert resolved["LKNM"] == ("LK#2",)
     assert tiny.missing(labels) == ()
     assert tiny.resolve([*labels, "SA"])["SACR"] == ("SA",)
-    assert tiny.missing([x for x in labels if x != "RP"]) == ("SA|LP+RP",)
+    assert tiny.missing([x for x in labels if x != "RP"]) == (
+        "sacrum, midway between the posterior superior iliac spines (SA|LP+RP)",
+    )
 
 
 def test_detects_full_body_with_sacrum_psis_and_prefixes():
@@ -178,10 +180,17 @@ def test_coverage_reports_exactly_the_removed_required_labels(removed):
     labels = [x for x in PIG_FULL if x not in removed]
     coverage = {c.name: c for c in markerset_coverage(labels)}
     full = coverage["plugin-gait-fullbody"]
-    expected = {x for x in removed if x not in ("RBAK", "LPSI", "RPSI")}
+    # RBAK carries no landmark; without a heel or finger marker the "toe" foot and "forearm"
+    # hand rules serve; without the PSIS (and SACR) the sacral landmark is missing.
+    served_anyway = {"RBAK", "LPSI", "RPSI", "LHEE", "RHEE", "LFIN", "RFIN"}
+    served_anyway -= {side + "HEE" for side in "LR" if side + "TOE" in removed}  # foot unserved
+    markerset = load_markerset("plugin-gait-fullbody")
+    expected = {
+        f"{LANDMARKS[x]} ({markerset.describe(x)})" for x in removed if x not in served_anyway
+    }
     reported = set(full.missing)
-    if removed & {"LPSI", "RPSI"}:  # no SACR either: the pelvis landmark is missing
-        expected.add("SACR|LPSI+RPSI")
+    if removed & {"LPSI", "RPSI"}:
+        expected.add(f"{LANDMARKS['SACR']} (SACR|LPSI+RPSI)")
     assert reported == expected
     assert full.complete == (not expected)
 
@@ -211,9 +220,13 @@ def test_real_trials_are_served_by_the_expected_sets():
             return read_trial(DATA / name, read_plates=False).labels
 
     assert detect_markerset(labels("bzoo_HC030A05_walk.c3d")).name == "plugin-gait-fullbody"
-    assert detect_markerset(labels("qtm_cgm2_gait_type5_raw.c3d")).name == "plugin-gait-fullbody"
+    assert detect_markerset(labels("qtm_cgm2_gait_type5_raw.c3d")).name == "cgm2"
     assert detect_markerset(labels("c3dorg_mac_sample_jump2.c3d")).name == "helen-hayes"
     example = load_markerset("example-qualisys-running")
     assert example.missing(labels("pyorerun_running_0002.c3d")) == ()
-    with pytest.raises(ComfusionError, match="lacks LKNE, LANK"):
-        detect_markerset(labels("opensim_walking2.c3d"))
+    assert detect_markerset(labels("opensim_walking2.c3d")).name == "anatomical-landmarks"
+    assert detect_markerset(labels("ezc3dtest_FP_Type1.c3d")).name == "davis-bts"
+    assert detect_markerset(labels("ezc3dtest_Qualisys.c3d")).name == "ior-fullbody"
+    assert detect_markerset(labels("ezc3dtest_FP_Type3.c3d")).name == "clusters"
+    with pytest.raises(ComfusionError, match="lacks the left anterior superior iliac spine"):
+        detect_markerset(labels("c3dorg_type4.c3d"))

@@ -1,13 +1,12 @@
-"""Joint centres from landmarks: the published rules, the subject's dimensions and their fallbacks.
+"""Joint centres from landmarks: the published rules and the fallbacks of sets that lack a landmark.
 
 Owns the hip (Harrington et al. 2007, default, or Davis et al. 1991), lumbar (LJC, Dumas &
 Wojtusch 2018) and cervical (CJC, Dumas et al. 2007) regressions, the knee/ankle rules (the
 Plug-in Gait chord function or the epicondyle/malleolus midpoint), the Plug-in Gait shoulder,
-elbow, wrist and hand rules, the head vertex and the skin points SUP/CERV under CLAV and C7 (see
-:mod:`comfusion.body.segments` for how the tables use them), and the subject measurements these
-rules need: read from the C3D PROCESSING group, else the documented fallbacks
-(:data:`DEFAULT_MARKER_DIAMETER_M`, :data:`FALLBACK_WIDTH_RATIOS`, pelvic width and leg length
-from the markers), each fallback named in a note.
+elbow, wrist and hand rules and their anatomical alternatives, the head vertex and the skin
+points SUP/CERV under CLAV and C7 (see :mod:`comfusion.body.segments` for how the tables use
+them). The subject dimensions the rules take (widths, leg length, marker radius, each fallback
+named in a note) come from :mod:`comfusion.body.measurements`.
 
 Plug-in Gait rules (the same conventions the simulator uses to place markers), with r the marker
 radius and s = +1 right / -1 left:
@@ -29,11 +28,27 @@ radius and s = +1 right / -1 left:
 * hand: HND = chord(WJC, WRI, FIN, HandThickness/2 + r), the hand centre used as the Dumas
   MIDMH25 and the de Leva MET3.
 
+The anatomical rules and the fallbacks of marker sets that lack a landmark (each chosen per side
+by :meth:`comfusion.body.markersets.MarkerSet.plan` and named in the notes):
+
+* elbow ``midpoint``: EJC = mid(ELB, ELM); wrist ``styloids``: WJC = mid(WRA, WRB) (radial and
+  ulnar styloid markers); wrist ``marker``: WJC = the one wrist marker WRI, and the forearm's
+  lateral reference is the elbow axis (virtual WRA/WRB at WJC +- WristWidth/2 along it); hand
+  ``metacarpals``: HND = mid(MH2, MH5) (the Dumas MIDMH25 itself); hand ``forearm``: HND = WJC +
+  :data:`HAND_FOREARM_RATIO` (WJC - EJC), the hand in line with the forearm.
+* ankle ``foot`` (no malleolus marker): AJC = HEE + a d u + b d w, with d and u the length and
+  direction of HEE -> TOE, w the unit normal to u towards the knee centre in their plane, and
+  (a, b) = :data:`ANKLE_IN_FOOT`; a virtual ANK is placed AnkleWidth/2 + r lateral of it (the
+  shank's lateral reference and de Leva's LMAL).
+* foot ``toe`` (no heel marker): a virtual HEE from AJC and TOE by the same foot geometry, the
+  foot axis turned up from AJC -> TOE by atan(b / (1 - a)) (16 degrees).
+
 Units and frames: points (n, 3) or (..., 3) in metres, lab frame of the file; measurements in
 metres (and radians for the wand rotations), as the reader gives them; the regressions are
 evaluated in millimetres internally, as published.
 
-May import: :mod:`.geometry`, :mod:`.markersets` (the MarkerSet type), ``comfusion.errors``.
+May import: :mod:`.geometry`, :mod:`.markersets` (the Plan type), :mod:`.measurements`,
+``comfusion.errors``.
 """
 
 from __future__ import annotations
@@ -41,8 +56,6 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
-from types import MappingProxyType
 
 import numpy as np
 
@@ -55,38 +68,29 @@ from comfusion.body.geometry import (
     pelvis_axes,
     unit,
 )
-from comfusion.body.markersets import MarkerSet
+from comfusion.body.markersets import Plan
+from comfusion.body.measurements import DEFAULT_MARKER_DIAMETER_M, SubjectDimensions
 from comfusion.errors import ComfusionError, DataWarning
 
 __all__ = [
-    "DEFAULT_MARKER_DIAMETER_M",
-    "FALLBACK_WIDTH_RATIOS",
+    "ANKLE_IN_FOOT",
+    "HAND_FOREARM_RATIO",
     "HEAD_VERTEX_RATIO",
-    "SubjectDimensions",
     "hip_joint_centres",
     "joint_centres",
     "lumbar_joint_centre",
-    "subject_dimensions",
 ]
 
-#: Marker diameter assumed when PROCESSING:MarkerDiameter is absent (m).
-DEFAULT_MARKER_DIAMETER_M = 0.014
-#: Widths assumed when the file lacks them, as fractions of the leg length. Knee, elbow, wrist, hand
-#: and shoulder: the example adult of the Plug-in Gait documentation (leg length 940 mm; 105, 74,
-#: 55, 34 and 40 mm); ankle: 70 mm, a typical adult bimalleolar width. Real subjects differ by
-#: 10-25 % (an error e in a width moves the joint centre by about e/2).
-FALLBACK_WIDTH_RATIOS: Mapping[str, float] = MappingProxyType(
-    {
-        "KneeWidth": 0.112,
-        "AnkleWidth": 0.074,
-        "ElbowWidth": 0.079,
-        "WristWidth": 0.059,
-        "HandThickness": 0.036,
-        "ShoulderOffset": 0.043,
-    }
-)
 #: Head vertex above the head-marker centroid, as a multiple of the front-back marker distance.
 HEAD_VERTEX_RATIO = 0.45
+#: Ankle joint centre relative to the heel marker, as fractions of the heel-to-toe-marker distance:
+#: along the heel -> toe line, and normal to it towards the knee. Medians of the Plug-in Gait
+#: ankle centres of bzoo_HC030A05_walk and _static (0.30-0.34, 0.19-0.22) and the Cortex jump
+#: (0.30-0.43, 0.14-0.20); a few cm off on a given foot, < 1 mm on the whole-body CoM.
+ANKLE_IN_FOOT = (0.32, 0.20)
+#: Hand length (WJC to the metacarpal heads) over forearm length: Dumas 2007 (80 / 253 mm male)
+#: and de Leva 1996 (86.2 / 268.9 mm) both give 0.32.
+HAND_FOREARM_RATIO = 0.32
 
 # Dumas & Wojtusch 2018 lumbar joint centre, fractions of the pelvic width, ISB pelvis axes from
 # mid-ASIS (MOISSENET and COM_PKG agree; OpenMA's Lyon model gives the same within 1.5 % PW).
@@ -236,174 +240,19 @@ def _head_vertex(lfhd, rfhd, lbhd, rbhd) -> tuple[np.ndarray, np.ndarray]:
 
 
 # --------------------------------------------------------------------------------------------
-# Subject dimensions: measurements from the file, else documented fallbacks
-
-
-@dataclass
-class SubjectDimensions:
-    """The subject measurements the rules use (m; rotations in rad) and how each was obtained.
-
-    ``values`` holds the per-side widths etc. by Plug-in Gait name, e.g. "LKneeWidth";
-    ``notes`` names every fallback used.
-    """
-
-    radius: float
-    pelvic_width: float
-    pelvic_depth: float
-    leg_length: dict[str, float]  # per side "L"/"R"
-    leg_length_measured: bool
-    values: dict[str, float]
-    notes: list[str]
-
-
-def _median_distance(a: np.ndarray, b: np.ndarray) -> float:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return float(np.nanmedian(norm(a - b)))
-
-
-def _measured(measurements: Mapping[str, float], key: str) -> float | None:
-    """A positive, finite measurement from the file, else None."""
-    value = measurements.get(key)
-    if value is None or not math.isfinite(value) or value <= 0:
-        return None
-    return float(value)
-
-
-def subject_dimensions(
-    measurements: Mapping[str, float], lm: Mapping[str, np.ndarray], ms: MarkerSet, hip: str
-) -> SubjectDimensions:
-    """Marker radius, pelvic width and depth, leg lengths and the widths the rules of ``ms`` and
-    ``hip`` need, from ``measurements`` (the trial's PROCESSING values, m) or the fallbacks."""
-    notes: list[str] = []
-    diameter = _measured(measurements, "MarkerDiameter")
-    if diameter is None:
-        diameter = DEFAULT_MARKER_DIAMETER_M
-        notes.append(f"MarkerDiameter not in the file: {1000 * diameter:.0f} mm assumed")
-    width = _measured(measurements, "InterAsisDistance")
-    if width is None:
-        width = _median_distance(lm["RASI"], lm["LASI"])
-        notes.append(
-            f"InterAsisDistance not in the file: {width:.3f} m, the median ASIS-marker distance"
-        )
-    depth = _median_distance(mid(lm["LASI"], lm["RASI"]), lm["SACR"])
-    leg, leg_measured = _leg_lengths(measurements, lm, notes)
-    values = _widths(measurements, ms, leg, notes)
-    values.update(_wand_rotations(measurements, ms, notes))
-    if hip == "davis":
-        values.update(_asis_trochanter_distances(measurements, leg, notes))
-    return SubjectDimensions(diameter / 2, width, depth, leg, leg_measured, values, notes)
-
-
-def _leg_lengths(
-    measurements: Mapping[str, float], lm: Mapping[str, np.ndarray], notes: list[str]
-) -> tuple[dict[str, float], bool]:
-    """Leg length per side: the file's, the other side's, else ASI-KNE + KNE-ANK."""
-    leg: dict[str, float] = {}
-    leg_measured = False
-    for side, other in (("L", "R"), ("R", "L")):
-        value = _measured(measurements, f"{side}LegLength")
-        if value is not None:
-            leg_measured = True
-        elif (value := _measured(measurements, f"{other}LegLength")) is not None:
-            leg_measured = True
-            notes.append(f"{side}LegLength not in the file: {other}LegLength used")
-        else:
-            value = _median_distance(lm[side + "ASI"], lm[side + "KNE"]) + _median_distance(
-                lm[side + "KNE"], lm[side + "ANK"]
-            )
-            notes.append(
-                f"{side}LegLength not in the file: {value:.3f} m from the markers "
-                "(median ASI-KNE plus KNE-ANK distance)"
-            )
-        leg[side] = value
-    return leg, leg_measured
-
-
-def _widths(
-    measurements: Mapping[str, float],
-    ms: MarkerSet,
-    leg: Mapping[str, float],
-    notes: list[str],
-) -> dict[str, float]:
-    """Joint widths the chord and upper-limb rules need: the file's, the other side's, else
-    :data:`FALLBACK_WIDTH_RATIOS` x leg length."""
-    keys: list[str] = []
-    if ms.knee == "chord":
-        keys.append("KneeWidth")
-    if ms.ankle == "chord":
-        keys.append("AnkleWidth")
-    if ms.model == "full":
-        keys += ["ShoulderOffset", "ElbowWidth", "WristWidth", "HandThickness"]
-    values: dict[str, float] = {}
-    for key in keys:
-        for side, other in (("L", "R"), ("R", "L")):
-            value = _measured(measurements, side + key)
-            if value is None and (value := _measured(measurements, other + key)) is not None:
-                notes.append(f"{side}{key} not in the file: {other}{key} used")
-            if value is None:
-                value = FALLBACK_WIDTH_RATIOS[key] * leg[side]
-                notes.append(
-                    f"{side}{key} not in the file: {1000 * value:.0f} mm = "
-                    f"{FALLBACK_WIDTH_RATIOS[key]} x {side}LegLength"
-                )
-            values[side + key] = value
-    return values
-
-
-def _wand_rotations(
-    measurements: Mapping[str, float], ms: MarkerSet, notes: list[str]
-) -> dict[str, float]:
-    """The file's non-zero ThighRotation/ShankRotation (rad) for the chord rules in use."""
-    values: dict[str, float] = {}
-    if ms.knee == "chord" or ms.ankle == "chord":
-        twists = []
-        for key, rule in (("ThighRotation", ms.knee), ("ShankRotation", ms.ankle)):
-            for side in "LR":
-                value = measurements.get(side + key)
-                if rule == "chord" and value is not None and math.isfinite(value) and value != 0:
-                    values[side + key] = float(value)
-                    twists.append(f"{side}{key} {math.degrees(value):+.1f} deg")
-        if twists:
-            notes.append(
-                "Plug-in Gait wand rotation offsets from the file applied (wand turned about the "
-                "segment's long axis before the chord function): " + ", ".join(twists)
-            )
-    return values
-
-
-def _asis_trochanter_distances(
-    measurements: Mapping[str, float], leg: Mapping[str, float], notes: list[str]
-) -> dict[str, float]:
-    """ASIS-trochanter distance per side for the Davis rule: the file's, the other side's, else
-    0.1288 x leg length - 48.56 mm."""
-    values: dict[str, float] = {}
-    for side, other in (("L", "R"), ("R", "L")):
-        key = "AsisTrocanterDistance"
-        value = _measured(measurements, side + key) or _measured(measurements, other + key)
-        if value is None:
-            value = 0.1288 * leg[side] - 0.04856
-            notes.append(
-                f"{side}{key} not in the file: {1000 * value:.0f} mm = 0.1288 x LegLength "
-                "- 48.56 mm (Plug-in Gait)"
-            )
-        values[side + key] = value
-    return values
-
-
-# --------------------------------------------------------------------------------------------
 # Joint centres of a trial
 
 
 def joint_centres(
-    lm: Mapping[str, np.ndarray], ms: MarkerSet, dims: SubjectDimensions, hip: str, sex: str
+    lm: Mapping[str, np.ndarray], plan: Plan, dims: SubjectDimensions, hip: str, sex: str
 ) -> tuple[dict[str, np.ndarray], list[str]]:
     """Joint centres and derived points from landmark trajectories (all (n, 3) m).
 
-    Returns the landmarks (lateral/medial markers swapped where the labels were) followed by
-    LHJC, RHJC, LJC, the knee and ankle centres per side and, for ``ms.model == "full"``, CJC,
-    SUP, CERV, HV and per side SJC, EJC, WJC, HND; and the notes naming the rules used. A
-    DataWarning (attributed to the caller of the caller) names each swapped marker pair.
+    Returns the landmarks (lateral/medial markers swapped where the labels were; virtual ANK,
+    HEE, WRA, WRB where a fallback rule places them) followed by LHJC, RHJC, LJC, the knee and
+    ankle centres per side and, for ``plan.model == "full"``, CJC, SUP, CERV, HV and per side
+    SJC, EJC, WJC, HND; and the notes naming the rules used. A DataWarning (attributed to the
+    caller of the caller) names each swapped marker pair.
     """
     notes: list[str] = []
     points: dict[str, np.ndarray] = dict(lm)
@@ -411,9 +260,9 @@ def joint_centres(
     _, pelvis = pelvis_axes(lm["LASI"], lm["RASI"], lm["SACR"])
     lm = dict(lm)
     for s, sign in _SIGNS:
-        _correct_swapped_markers(lm, points, ms, s, sign, pelvis[..., 2], notes)
-        points[s + "KJC"], points[s + "AJC"] = _knee_and_ankle_centres(lm, points, ms, dims, s)
-    if ms.model != "full":
+        _correct_swapped_markers(lm, points, plan, s, sign, pelvis[..., 2], notes)
+        points.update(_leg_centres(lm, points, plan, dims, s, sign))
+    if plan.model != "full":
         return points, notes
 
     r = dims.radius
@@ -428,7 +277,7 @@ def joint_centres(
     )
     points["HV"], _ = _head_vertex(lm["LFHD"], lm["RFHD"], lm["LBHD"], lm["RBHD"])
     for s, sign in _SIGNS:
-        points.update(_upper_limb_centres(lm, dims, s, sign, thorax_origin, forward))
+        points.update(_upper_limb_centres(lm, plan, dims, s, sign, thorax_origin, forward))
     return points, notes
 
 
@@ -467,7 +316,7 @@ def _hip_and_lumbar_centres(
 def _correct_swapped_markers(
     lm: dict[str, np.ndarray],
     points: dict[str, np.ndarray],
-    ms: MarkerSet,
+    plan: Plan,
     s: str,
     sign: float,
     rightward: np.ndarray,
@@ -477,7 +326,7 @@ def _correct_swapped_markers(
     ``points`` when the lateral one lies medially; ``sign`` x ``rightward`` (the pelvis Z axis)
     points away from the body on that side."""
     for joint, lateral, medial in (("knee", "KNE", "KNM"), ("ankle", "ANK", "ANM")):
-        if getattr(ms, joint) != "midpoint":
+        if plan.rule(joint, s) != "midpoint":
             continue
         # The lateral marker must lie on the body's outer side; swapped labels would turn
         # the segment frame by 180 degrees about its long axis.
@@ -497,48 +346,99 @@ def _correct_swapped_markers(
             points[s + lateral], points[s + medial] = lm[s + lateral], lm[s + medial]
 
 
-def _knee_and_ankle_centres(
+def _normal_towards(direction: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Unit component of ``target`` normal to the unit vector ``direction``."""
+    return unit(target - dot(target, direction)[..., None] * direction)
+
+
+def _leg_centres(
     lm: Mapping[str, np.ndarray],
     points: Mapping[str, np.ndarray],
-    ms: MarkerSet,
+    plan: Plan,
     dims: SubjectDimensions,
     s: str,
-) -> tuple[np.ndarray, np.ndarray]:
-    """KJC and AJC of side ``s`` by the chord function (with the wand rotation) or midpoint."""
+    sign: float,
+) -> dict[str, np.ndarray]:
+    """KJC and AJC of side ``s`` by the plan's rules, and the virtual ANK / HEE of the foot
+    fallbacks."""
     r = dims.radius
-    sign = -1.0 if s == "L" else 1.0
-    if ms.knee == "chord":
+    out: dict[str, np.ndarray] = {}
+    if plan.rule("knee", s) == "chord":
         offset = dims.values[s + "KneeWidth"] / 2 + r
         twist = sign * dims.values.get(s + "ThighRotation", 0.0)
         kjc = chord_with_wand_offset(points[s + "HJC"], lm[s + "THI"], lm[s + "KNE"], offset, twist)
     else:
         kjc = mid(lm[s + "KNE"], lm[s + "KNM"])
-    if ms.ankle == "chord":
+    ankle = plan.rule("ankle", s)
+    if ankle == "chord":
         offset = dims.values[s + "AnkleWidth"] / 2 + r
         twist = sign * dims.values.get(s + "ShankRotation", 0.0)
         ajc = chord_with_wand_offset(kjc, lm[s + "TIB"], lm[s + "ANK"], offset, twist)
-    else:
+    elif ankle == "midpoint":
         ajc = mid(lm[s + "ANK"], lm[s + "ANM"])
-    return kjc, ajc
+    else:  # "foot": no malleolus marker
+        along, normal = ANKLE_IN_FOOT
+        heel_to_toe = lm[s + "TOE"] - lm[s + "HEE"]
+        length = norm(heel_to_toe)[..., None]
+        u = unit(heel_to_toe)
+        w = _normal_towards(u, kjc - lm[s + "HEE"])
+        ajc = lm[s + "HEE"] + length * (along * u + normal * w)
+        # The lateral malleolus, on the knee's flexion axis side, for the shank's frame.
+        lateral = _normal_towards(unit(kjc - ajc), lm[s + "KNE"] - kjc)
+        out[s + "ANK"] = ajc + (dims.values[s + "AnkleWidth"] / 2 + r) * lateral
+    if plan.rule("foot", s) == "toe":  # no heel marker: the heel from the same foot geometry
+        along, normal = ANKLE_IN_FOOT
+        to_toe = lm[s + "TOE"] - ajc
+        u0 = unit(to_toe)
+        w0 = _normal_towards(u0, kjc - ajc)
+        pitch = math.atan2(normal, 1.0 - along)
+        u = math.cos(pitch) * u0 + math.sin(pitch) * w0
+        w = -math.sin(pitch) * u0 + math.cos(pitch) * w0
+        length = norm(to_toe)[..., None] / math.hypot(1.0 - along, normal)
+        out[s + "HEE"] = ajc - length * (along * u + normal * w)
+    out[s + "KJC"], out[s + "AJC"] = kjc, ajc
+    return out
 
 
 def _upper_limb_centres(
     lm: Mapping[str, np.ndarray],
+    plan: Plan,
     dims: SubjectDimensions,
     s: str,
     sign: float,
     thorax_origin: np.ndarray,
     forward: np.ndarray,
 ) -> dict[str, np.ndarray]:
-    """SJC, EJC, WJC and HND of side ``s`` (sign -1 left, +1 right) by the Plug-in Gait rules."""
+    """SJC, EJC, WJC and HND of side ``s`` (sign -1 left, +1 right) by the plan's rules (the
+    Plug-in Gait ones by default), and the virtual WRA/WRB of the one-marker wrist."""
     r = dims.radius
-    sho, elb, wra, wrb, fin = (lm[s + k] for k in ("SHO", "ELB", "WRA", "WRB", "FIN"))
+    out: dict[str, np.ndarray] = {}
+    sho, elb = lm[s + "SHO"], lm[s + "ELB"]
     wand = thorax_origin + sign * unit(np.cross(sho - thorax_origin, forward))
     sjc = chord_joint_centre(thorax_origin, wand, sho, dims.values[s + "ShoulderOffset"] + r)
-    wri = mid(wra, wrb)
-    lateral = -sign * unit(np.cross(sjc - elb, wri - elb))
-    ejc = chord_joint_centre(sjc, elb + lateral, elb, dims.values[s + "ElbowWidth"] / 2 + r)
-    palmar = sign * unit(np.cross(ejc - wri, wra - wrb))
-    wjc = wri + (dims.values[s + "WristWidth"] / 2 + r) * palmar
-    hnd = chord_joint_centre(wjc, wri, fin, dims.values[s + "HandThickness"] / 2 + r)
-    return {s + "SJC": sjc, s + "EJC": ejc, s + "WJC": wjc, s + "HND": hnd}
+    wrist = plan.rule("wrist", s)
+    wri = lm[s + "WRI"] if wrist == "marker" else mid(lm[s + "WRA"], lm[s + "WRB"])
+    if plan.rule("elbow", s) == "midpoint":
+        ejc = mid(elb, lm[s + "ELM"])
+    else:
+        lateral = -sign * unit(np.cross(sjc - elb, wri - elb))
+        ejc = chord_joint_centre(sjc, elb + lateral, elb, dims.values[s + "ElbowWidth"] / 2 + r)
+    if wrist == "bar":
+        palmar = sign * unit(np.cross(ejc - wri, lm[s + "WRA"] - lm[s + "WRB"]))
+        wjc = wri + (dims.values[s + "WristWidth"] / 2 + r) * palmar
+    elif wrist == "styloids":
+        wjc = wri
+    else:  # one marker: the forearm's lateral reference is the elbow axis
+        wjc = wri
+        axis = _normal_towards(unit(ejc - wjc), elb - ejc)
+        half = dims.values[s + "WristWidth"] / 2
+        out[s + "WRA"], out[s + "WRB"] = wjc + half * axis, wjc - half * axis
+    hand = plan.rule("hand", s)
+    if hand == "chord":
+        hnd = chord_joint_centre(wjc, wri, lm[s + "FIN"], dims.values[s + "HandThickness"] / 2 + r)
+    elif hand == "metacarpals":
+        hnd = mid(lm[s + "MH2"], lm[s + "MH5"])
+    else:
+        hnd = wjc + HAND_FOREARM_RATIO * (wjc - ejc)
+    out.update({s + "SJC": sjc, s + "EJC": ejc, s + "WJC": wjc, s + "HND": hnd})
+    return out

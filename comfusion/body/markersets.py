@@ -1,46 +1,49 @@
 """Marker sets as data: which of a lab's labels carry which body landmark, and which joint-centre
-rules and segments the set supports.
+rules and segments the set supports; the plan a trial's labels allow.
 
 A marker set is a small TOML file (read with the standard library's ``tomllib``). The built-in
-sets and a documented example ship in ``comfusion.anthropometry/markersets/``; a lab with its own
-labels copies one and edits it. The format::
+sets ship in ``comfusion.anthropometry/markersets/``; a lab with its own labels copies one and
+edits it. The format (documented in full at the top of ``plugin-gait-fullbody.toml``)::
 
     name = "my-lab-fullbody"
     description = "one line shown in messages"
-    model = "full"            # "full": the whole body (15 Dumas / 14 de Leva segments)
-                              # "lower+hat": pelvis, legs and ONE head-arms-trunk segment (HAT)
+    model = ["full", "lower+hat"]   # alternatives, first served wins (or one string)
+    other_labels = ["RBAK"]         # labels of the protocol no rule uses (count in detection)
     [rules]
-    hip = ["harrington", "davis"]  # hip-joint-centre rules the set supports, default first
-    knee = "chord"            # "chord": PiG chord function with the THI wand marker
-                              # "midpoint": between the lateral KNE and the medial KNM marker
-    ankle = "chord"           # "chord" (TIB wand) or "midpoint" (ANK and the medial ANM marker)
-    hat = "shoulders"         # lower+hat only: HAT axis from the lumbar joint centre to the
-                              # mid-shoulder markers ("shoulders") or kept upright ("pelvis")
+    hip = ["harrington", "davis"]   # hip-joint-centre rules the set supports, default first
+    knee = ["midpoint", "chord"]    # per side, the first rule whose landmarks are present
+    ...
     [landmarks]
     LASI = "L_ASIS"                   # the lab's label for the landmark
     SACR = ["SACR", ["LPSI", "RPSI"]] # alternatives, first present wins; an inner list means the
                                       # centroid of those markers
     LKNM = "LKNE#2"                   # '#n': the n-th marker with that label (duplicate labels)
 
-Labels match exactly, else ignoring a ``Subject:`` prefix and letter case. Among several markers
-that carry the same label (and no ``#n``), the body model takes the one with the fewest gaps.
+Landmarks are the canonical names of :data:`LANDMARKS` (documented, with the rules that use
+them, in ``anthropometry/markersets/LANDMARKS.md``); rules and what each needs are
+:data:`RULES`. Label matching (case, separators, subject prefixes) is :mod:`.labels`.
 
-Landmark names are the Vicon Plug-in Gait labels (see :data:`LANDMARKS`), plus medial knee and
-ankle markers for the ``midpoint`` rules. No units or frames: a marker set is labels and rules.
+:meth:`MarkerSet.plan` resolves a set against a trial's labels: the model, one rule per joint
+and side (the first alternative whose landmarks are all present and seen), the labels of every
+landmark used, and a line for each fallback. :func:`detect_markerset` picks, among the built-in
+sets a trial serves completely, the most specific: a full body before a lower body, then the
+set that recognises most of the trial's labels, then the fewest fallbacks, then the order of
+:data:`BUILTIN_MARKERSETS`.
 
-May import: the standard library, :mod:`.tables` (the packaged data folder), ``comfusion.errors``.
+No units or frames: a marker set is labels and rules. May import: the standard library,
+:mod:`.labels`, :mod:`.tables` (the packaged data folder), ``comfusion.errors``.
 """
 
 from __future__ import annotations
 
 import functools
-import re
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
+from comfusion.body.labels import LabelIndex
 from comfusion.body.tables import data_folder
 from comfusion.errors import ComfusionError
 
@@ -48,8 +51,10 @@ __all__ = [
     "BUILTIN_MARKERSETS",
     "LANDMARKS",
     "MODELS",
+    "RULES",
     "Coverage",
     "MarkerSet",
+    "Plan",
     "detect_markerset",
     "label_candidates",
     "load_markerset",
@@ -61,37 +66,50 @@ __all__ = [
 BUILTIN_MARKERSETS: tuple[str, ...] = (
     "plugin-gait-fullbody",
     "plugin-gait-lowerbody",
+    "cgm2",
     "helen-hayes",
+    "davis-bts",
+    "ior-fullbody",
+    "codamotion-gait",
+    "anatomical-landmarks",
+    "clusters",
 )
 
 MODELS: tuple[str, ...] = ("full", "lower+hat")
 
+_AXIAL = {
+    "C7": "spinous process of the 7th cervical vertebra",
+    "T10": "spinous process of the 10th thoracic vertebra",
+    "CLAV": "jugular (suprasternal) notch",
+    "STRN": "xiphoid process of the sternum",
+    "SACR": "sacrum, midway between the posterior superior iliac spines",
+}
 _SIDED = {
     "FHD": "front head marker, over the temple",
-    "BHD": "back head marker",
-    "SHO": "acromio-clavicular joint",
+    "BHD": "back head marker, level with the front ones",
+    "SHO": "acromion (acromio-clavicular joint)",
     "ELB": "lateral humeral epicondyle",
-    "WRA": "wrist bar, radial (thumb) side",
-    "WRB": "wrist bar, ulnar (little-finger) side",
+    "ELM": "medial humeral epicondyle",
+    "WRA": "radial (thumb) side of the wrist: wrist-bar end or radial styloid",
+    "WRB": "ulnar (little-finger) side of the wrist: wrist-bar end or ulnar styloid",
+    "WRI": "single dorsal wrist marker, between the styloids",
     "FIN": "dorsum of the hand, proximal to the 2nd metacarpal head",
+    "MH2": "head of the 2nd metacarpal",
+    "MH5": "head of the 5th metacarpal",
     "ASI": "anterior superior iliac spine",
-    "THI": "lateral thigh wand, in the plane of hip centre, knee centre and knee axis",
+    "THI": "lateral thigh wand or thigh-cluster marker (orientation only)",
     "KNE": "lateral femoral epicondyle",
     "KNM": "medial femoral epicondyle",
-    "TIB": "lateral shank wand, in the plane of knee centre, ankle centre and ankle axis",
+    "TIB": "lateral shank wand or shank-cluster marker (orientation only)",
     "ANK": "lateral malleolus",
     "ANM": "medial malleolus",
-    "HEE": "calcaneus, at the height of the toe marker",
-    "TOE": "dorsum over the 2nd metatarsal head",
+    "HEE": "calcaneus (posterior heel)",
+    "TOE": "forefoot: 2nd metatarsal head, or the 1st and 5th heads' midpoint",
 }
 #: Canonical landmark names and what each marks (left and right for the sided ones).
 LANDMARKS: Mapping[str, str] = MappingProxyType(
     {
-        "C7": "spinous process of the 7th cervical vertebra",
-        "T10": "spinous process of the 10th thoracic vertebra",
-        "CLAV": "jugular notch (suprasternale)",
-        "STRN": "xiphoid process",
-        "SACR": "midway between the posterior superior iliac spines",
+        **_AXIAL,
         **{
             f"{side}{key}": f"{word} {text}"
             for key, text in _SIDED.items()
@@ -100,89 +118,247 @@ LANDMARKS: Mapping[str, str] = MappingProxyType(
     }
 )
 
-_RULE_CHOICES = {
-    "hip": ("harrington", "davis"),
-    "knee": ("chord", "midpoint"),
-    "ankle": ("chord", "midpoint"),
-    "hat": ("shoulders", "pelvis"),
+#: Joint rules and the (unprefixed, per-side) landmarks each needs; "hat" is axial.
+RULES: Mapping[str, Mapping[str, tuple[str, ...]]] = MappingProxyType(
+    {
+        "knee": {"chord": ("THI", "KNE"), "midpoint": ("KNE", "KNM")},
+        "ankle": {"chord": ("TIB", "ANK"), "midpoint": ("ANK", "ANM"), "foot": ("HEE", "TOE")},
+        "foot": {"heel": ("HEE", "TOE"), "toe": ("TOE",)},
+        "elbow": {"chord": ("ELB",), "midpoint": ("ELB", "ELM")},
+        "wrist": {"bar": ("WRA", "WRB"), "styloids": ("WRA", "WRB"), "marker": ("WRI",)},
+        "hand": {"chord": ("FIN",), "metacarpals": ("MH2", "MH5"), "forearm": ()},
+        "hat": {"shoulders": ("LSHO", "RSHO"), "thorax": ("C7", "CLAV"), "pelvis": ()},
+    }
+)
+_HIPS = ("harrington", "davis")
+_DEFAULT_RULES = {
+    "knee": ("chord",),
+    "ankle": ("chord",),
+    "foot": ("heel",),
+    "elbow": ("chord",),
+    "wrist": ("bar",),
+    "hand": ("chord",),
+    "hat": ("shoulders",),
 }
-_DIR = "markersets"
-_OCCURRENCE = re.compile(r"^(?P<label>.*?)#(?P<n>[1-9][0-9]*)$")
-
-# Landmarks every model needs, per side where sided.
+_LEG_JOINTS = ("knee", "ankle", "foot")
+_ARM_JOINTS = ("elbow", "wrist", "hand")
 _PELVIS = ("LASI", "RASI", "SACR")
-_LEG = ("KNE", "ANK", "HEE", "TOE")
 _HEAD_TRUNK = ("LFHD", "RFHD", "LBHD", "RBHD", "C7", "T10", "CLAV", "STRN")
-_ARM = ("SHO", "ELB", "WRA", "WRB", "FIN")
+_DIR = "markersets"
+# What a fallback means, one line each ({side}: "left"/"right"); the preferred rule needs no line.
+_FALLBACK_TEXT = {
+    ("knee", "chord"): "{side} knee: no medial epicondyle marker; chord rule with the thigh "
+    "wand/cluster and the knee width",
+    ("knee", "midpoint"): "{side} knee: no thigh wand; midpoint of the epicondyle markers",
+    ("ankle", "chord"): "{side} ankle: no medial malleolus marker; chord rule with the shank "
+    "wand/cluster and the ankle width",
+    ("ankle", "midpoint"): "{side} ankle: no shank wand; midpoint of the malleolus markers",
+    ("ankle", "foot"): "{side} ankle: no malleolus marker; ankle centre from the heel and "
+    "forefoot markers (comfusion.body.joints.ANKLE_FROM_FOOT)",
+    ("foot", "toe"): "{side} foot: no heel marker; foot axis from the ankle centre to the "
+    "forefoot marker turned up by comfusion.body.joints.FOOT_PITCH_DEG",
+    ("elbow", "chord"): "{side} elbow: no medial epicondyle marker; Plug-in Gait chord rule",
+    ("elbow", "midpoint"): "{side} elbow: midpoint of the epicondyle markers",
+    ("wrist", "marker"): "{side} wrist: one wrist marker; the wrist centre is taken at it",
+    ("wrist", "styloids"): "{side} wrist: midpoint of the styloid markers",
+    ("hand", "metacarpals"): "{side} hand: midpoint of the 2nd and 5th metacarpal heads",
+    ("hand", "forearm"): "{side} hand: no hand marker; the hand continues the forearm "
+    "(comfusion.body.joints.HAND_FOREARM_RATIO)",
+    ("hat", "thorax"): "HAT: no shoulder markers; axis and size from C7 and the jugular notch",
+    ("hat", "pelvis"): "HAT: no shoulder or thorax markers; kept upright along the lab "
+    "vertical, sized by the thigh + shank length",
+    ("hat", "shoulders"): "HAT: axis and size from the shoulder markers",
+}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A marker set resolved against a trial's labels.
+
+    ``model`` is the model used; ``rules`` maps ``"knee"``, ``"ankle"``, ``"foot"``,
+    ``"elbow"``, ``"wrist"``, ``"hand"`` prefixed by the side (``"Lknee"``) and ``"hat"`` to the
+    rule chosen; ``landmarks`` maps every landmark the plan needs to the label specifications
+    that serve it (one, or several for a centroid); ``fallbacks`` has one line per rule or model
+    that is not the set's first choice; ``recognised`` counts the trial's labels the set knows.
+    """
+
+    markerset: MarkerSet
+    model: str
+    rules: Mapping[str, str]
+    landmarks: Mapping[str, tuple[str, ...]]
+    fallbacks: tuple[str, ...]
+    recognised: int
+
+    def rule(self, joint: str, side: str = "") -> str | None:
+        """The rule of ``joint`` on ``side`` ("L", "R"; "" for the HAT); None when unused."""
+        return self.rules.get(side + joint)
+
+    @property
+    def hat(self) -> str | None:
+        """The HAT rule (lower+hat model), else None."""
+        return self.rules.get("hat")
+
+    @property
+    def segments(self) -> tuple[str, ...]:
+        """Segments of the plan's model (see :meth:`MarkerSet.segments_of`)."""
+        return MarkerSet.segments_of(self.model)
 
 
 @dataclass(frozen=True)
 class MarkerSet:
-    """A marker set: the lab labels of each landmark, the rules and the model they support.
+    """A marker set: the lab labels of each landmark, the rules and the models they support.
 
     ``landmarks`` maps a landmark name to its alternatives in order of preference; each
     alternative is a tuple of label specifications (one label, or several whose centroid is the
     landmark; a specification may end in ``#n`` to pick the n-th marker with that label).
+    ``models`` and each entry of ``rules`` list alternatives, first preferred; ``hip`` the
+    supported hip rules, the first the default.
     """
 
     name: str
     description: str
-    model: str
+    models: tuple[str, ...]
     hip: tuple[str, ...]
-    knee: str
-    ankle: str
-    hat: str | None
+    rules: Mapping[str, tuple[str, ...]] = field(hash=False)
     landmarks: Mapping[str, tuple[tuple[str, ...], ...]] = field(hash=False)
+    other_labels: tuple[str, ...] = ()
     source: str = "builtin"
 
     @property
-    def required_landmarks(self) -> tuple[str, ...]:
-        """Landmarks the model and rules of this set need, in a stable order."""
-        needed: list[str] = list(_PELVIS)
-        leg = list(_LEG)
-        leg += ["THI"] if self.knee == "chord" else ["KNM"]
-        leg += ["TIB"] if self.ankle == "chord" else ["ANM"]
-        needed += [side + key for side in "LR" for key in leg]
-        if self.model == "full":
-            needed += list(_HEAD_TRUNK)
-            needed += [side + key for side in "LR" for key in _ARM]
-        elif self.hat == "shoulders":
-            needed += ["LSHO", "RSHO"]
-        return tuple(needed)
+    def model(self) -> str:
+        """The preferred model."""
+        return self.models[0]
 
     @property
-    def segments(self) -> tuple[str, ...]:
-        """Segments this set supports, named as for the Dumas table (de Leva: ``trunk`` replaces
+    def knee(self) -> str:
+        """The preferred knee rule (likewise :attr:`ankle`, :attr:`hat`)."""
+        return self.rules["knee"][0]
+
+    @property
+    def ankle(self) -> str:
+        return self.rules["ankle"][0]
+
+    @property
+    def hat(self) -> str | None:
+        return self.rules["hat"][0] if "lower+hat" in self.models else None
+
+    @staticmethod
+    def segments_of(model: str) -> tuple[str, ...]:
+        """Segments of ``model``, named as for the Dumas table (de Leva: ``trunk`` replaces
         ``torso`` and ``pelvis`` in the full model, and the HAT carries the pelvis)."""
         limbs = ("thigh", "leg", "foot")
-        if self.model == "full":
+        if model == "full":
             limbs = ("arm", "forearm", "hand", *limbs)
             axial = ("head_neck", "torso", "pelvis")
         else:
             axial = ("hat", "pelvis")
         return axial + tuple(f"{limb}_{side}" for limb in limbs for side in "lr")
 
+    @property
+    def segments(self) -> tuple[str, ...]:
+        """Segments of the preferred model."""
+        return self.segments_of(self.model)
+
+    @property
+    def required_landmarks(self) -> tuple[str, ...]:
+        """Landmarks the preferred model and rules need, in a stable order."""
+        return _needs(self.model, {j: alts[0] for j, alts in self.rules.items()})
+
+    def plan(self, labels: Sequence[str], seen: Sequence[bool] | None = None) -> Plan | Coverage:
+        """The :class:`Plan` for a trial's ``labels`` (``seen``: markers with a valid sample),
+        or, when some model need is not served, the :class:`Coverage` saying what is missing."""
+        index = LabelIndex(labels, seen)
+        served = self._served(index)
+        shortest: tuple[str, ...] | None = None
+        for rank, model in enumerate(self.models):
+            rules, fallbacks, missing = self._choose_rules(model, served)
+            if rank and not missing:
+                fallbacks.insert(0, f"model {model}: the set's {self.models[0]} model is not served")
+            if missing:
+                if shortest is None or len(missing) < len(shortest):
+                    shortest = missing
+                continue
+            needed = _needs(model, rules)
+            chosen = {landmark: served[landmark] for landmark in needed}
+            return Plan(
+                markerset=self,
+                model=model,
+                rules=MappingProxyType(rules),
+                landmarks=MappingProxyType(chosen),
+                fallbacks=tuple(fallbacks),
+                recognised=self._recognised(index, served),
+            )
+        return Coverage(self.name, False, tuple(self._meaning(m, index) for m in shortest or ()))
+
+    def _served(self, index: LabelIndex) -> dict[str, tuple[str, ...]]:
+        """Each landmark with its first alternative whose markers are all present and seen."""
+        served: dict[str, tuple[str, ...]] = {}
+        for landmark, alternatives in self.landmarks.items():
+            for alternative in alternatives:
+                if all(index.candidates(spec, only_seen=True) for spec in alternative):
+                    served[landmark] = alternative
+                    break
+        return served
+
+    def _choose_rules(
+        self, model: str, served: Mapping[str, tuple[str, ...]]
+    ) -> tuple[dict[str, str], list[str], tuple[str, ...]]:
+        """Per joint and side the first rule whose landmarks are served; the fallback lines and
+        the landmarks missing for ``model`` (for unserved joints: those the preferred rule
+        needs)."""
+        rules: dict[str, str] = {}
+        fallbacks: list[str] = []
+        missing: list[str] = []
+        fixed = list(_PELVIS)
+        if model == "full":
+            fixed += [*_HEAD_TRUNK, "LSHO", "RSHO"]
+        missing += [m for m in fixed if m not in served]
+        for joint, sides in _joints(model):
+            for side in sides:
+                options = []
+                for rule in self.rules[joint]:
+                    needs = [side + n for n in RULES[joint][rule]]
+                    options.append((rule, [n for n in needs if n not in served]))
+                usable = [rule for rule, lacking in options if not lacking]
+                if usable:
+                    rules[side + joint] = usable[0]
+                    if usable[0] != self.rules[joint][0]:
+                        word = {"L": "left", "R": "right", "": ""}[side]
+                        fallbacks.append(_FALLBACK_TEXT[(joint, usable[0])].format(side=word))
+                else:  # name what the set's preferred rule needs
+                    missing += options[0][1]
+        return rules, fallbacks, tuple(dict.fromkeys(missing))
+
+    def _recognised(self, index: LabelIndex, served: Mapping[str, tuple[str, ...]]) -> int:
+        """How many of the trial's markers this set knows (served landmarks, other labels)."""
+        known: set[int] = set()
+        for alternative in served.values():
+            for spec in alternative:
+                known.update(index.candidates(spec, only_seen=True))
+        for label in self.other_labels:
+            known.update(index.candidates(label))
+        return len(known)
+
+    def _meaning(self, landmark: str, index: LabelIndex) -> str:
+        """``left anterior superior iliac spine (LASI)``: what a landmark marks and its labels;
+        ``...: no valid frame`` when its labels are there but their markers never seen."""
+        text = f"{LANDMARKS.get(landmark, landmark)} ({self.describe(landmark)})"
+        present = any(
+            all(index.candidates(spec) for spec in alternative)
+            for alternative in self.landmarks.get(landmark, ())
+        )
+        return f"{text}: no valid frame" if present else text
+
     def resolve(self, labels: Sequence[str]) -> dict[str, tuple[str, ...]]:
         """For each landmark served by ``labels``, the label specifications of the first
         alternative whose labels are all present (landmarks not served are left out)."""
-        index = _LabelIndex(labels)
-        chosen: dict[str, tuple[str, ...]] = {}
-        for landmark, alternatives in self.landmarks.items():
-            for alternative in alternatives:
-                if all(index.candidates(spec) for spec in alternative):
-                    chosen[landmark] = alternative
-                    break
-        return chosen
+        return self._served(LabelIndex(labels))
 
     def missing(self, labels: Sequence[str]) -> tuple[str, ...]:
-        """Required landmarks ``labels`` cannot serve, each shown as its accepted labels
-        (``"SACR|LPSI+RPSI"``: SACR, or LPSI and RPSI)."""
-        served = self.resolve(labels)
-        return tuple(
-            self.describe(landmark)
-            for landmark in self.required_landmarks
-            if landmark not in served
-        )
+        """What ``labels`` lack for this set, each landmark by its meaning and accepted labels
+        (empty when the set is served)."""
+        plan = self.plan(labels)
+        return () if isinstance(plan, Plan) else plan.missing
 
     def describe(self, landmark: str) -> str:
         """The accepted labels of one landmark, e.g. ``"SACR|LPSI+RPSI"``."""
@@ -194,43 +370,47 @@ class MarkerSet:
 
 @dataclass(frozen=True)
 class Coverage:
-    """How far a set of labels serves one marker set."""
+    """How far a set of labels serves one marker set: ``missing`` names each absent landmark by
+    its meaning and accepted labels; ``model`` the model served (None when incomplete),
+    ``fallbacks`` the rules used in place of the set's first choices, ``recognised`` how many of
+    the labels the set knows."""
 
     name: str
     complete: bool
     missing: tuple[str, ...]
+    model: str | None = None
+    fallbacks: tuple[str, ...] = ()
+    recognised: int = 0
+
+
+def _joints(model: str) -> list[tuple[str, tuple[str, ...]]]:
+    """The joints whose rule is chosen for ``model``, with their sides."""
+    sided = list(_LEG_JOINTS) + (list(_ARM_JOINTS) if model == "full" else [])
+    joints = [(joint, ("L", "R")) for joint in sided]
+    if model != "full":
+        joints.append(("hat", ("",)))
+    return joints
+
+
+def _needs(model: str, rules: Mapping[str, str]) -> tuple[str, ...]:
+    """Landmarks ``model`` needs with ``rules`` (keys "knee" or "Lknee"; either works)."""
+    needed: list[str] = list(_PELVIS)
+    if model == "full":
+        needed += [*_HEAD_TRUNK, "LSHO", "RSHO"]
+    for joint, sides in _joints(model):
+        for side in sides:
+            rule = rules.get(side + joint) or rules.get(joint)
+            needed += [side + n for n in RULES[joint][rule]]
+    return tuple(dict.fromkeys(needed))
 
 
 def label_candidates(labels: Sequence[str], spec: str) -> tuple[int, ...]:
-    """Indices into ``labels`` that a label specification can denote.
+    """Indices into ``labels`` that a label specification can denote (see :mod:`.labels`).
 
-    Exact matches first; if there are none, matches ignoring a ``Subject:`` prefix and letter
-    case. ``"LKNE#2"`` denotes only the second of the matches (empty if there are fewer).
+    Exact matches first; then ignoring case, separators and a ``Subject:`` prefix; then after a
+    prefix most labels share. ``"LKNE#2"`` denotes only the second of the matches.
     """
-    return _LabelIndex(labels).candidates(spec)
-
-
-class _LabelIndex:
-    """Label look-up with the matching rules of the module docstring."""
-
-    def __init__(self, labels: Sequence[str]) -> None:
-        self.exact: dict[str, list[int]] = {}
-        self.loose: dict[str, list[int]] = {}
-        for i, label in enumerate(labels):
-            self.exact.setdefault(label, []).append(i)
-            self.loose.setdefault(_loose(label), []).append(i)
-
-    def candidates(self, spec: str) -> tuple[int, ...]:
-        match = _OCCURRENCE.match(spec)
-        label, occurrence = (match["label"], int(match["n"])) if match else (spec, None)
-        found = self.exact.get(label) or self.loose.get(_loose(label)) or []
-        if occurrence is None:
-            return tuple(found)
-        return (found[occurrence - 1],) if occurrence <= len(found) else ()
-
-
-def _loose(label: str) -> str:
-    return label.rsplit(":", 1)[-1].strip().casefold()
+    return LabelIndex(labels).candidates(spec)
 
 
 def parse_markerset(text: str, source: str = "<string>") -> MarkerSet:
@@ -243,7 +423,8 @@ def parse_markerset(text: str, source: str = "<string>") -> MarkerSet:
     def fail(cause: str) -> ComfusionError:
         return ComfusionError(f"marker set {source}: {cause}")
 
-    unknown = sorted(set(data) - {"name", "description", "model", "rules", "landmarks"})
+    known = {"name", "description", "model", "rules", "landmarks", "other_labels"}
+    unknown = sorted(set(data) - known)
     if unknown:
         raise fail(f"unknown keys {', '.join(unknown)}")
     name = data.get("name")
@@ -252,32 +433,11 @@ def parse_markerset(text: str, source: str = "<string>") -> MarkerSet:
     description = data.get("description", "")
     if not isinstance(description, str):
         raise fail("'description' must be a string")
-    model = data.get("model")
-    if model not in MODELS:
-        raise fail(f"'model' must be one of {', '.join(MODELS)}, got {model!r}")
-
-    rules = data.get("rules", {})
-    if not isinstance(rules, dict):
-        raise fail("[rules] must be a table")
-    unknown = sorted(set(rules) - set(_RULE_CHOICES))
-    if unknown:
-        raise fail(f"unknown rules {', '.join(unknown)}")
-    hip = rules.get("hip", ["harrington", "davis"])
-    hip = [hip] if isinstance(hip, str) else hip
-    if not isinstance(hip, list) or not hip or any(h not in _RULE_CHOICES["hip"] for h in hip):
-        raise fail(f"rules.hip must list some of {', '.join(_RULE_CHOICES['hip'])}")
-    chosen = {}
-    for rule in ("knee", "ankle", "hat"):
-        default = "chord" if rule != "hat" else ("shoulders" if model == "lower+hat" else None)
-        value = rules.get(rule, default)
-        if rule == "hat" and model == "full":
-            if rule in rules:
-                raise fail("rules.hat applies to model 'lower+hat' only")
-            chosen[rule] = None
-            continue
-        if value not in _RULE_CHOICES[rule]:
-            raise fail(f"rules.{rule} must be one of {', '.join(_RULE_CHOICES[rule])}")
-        chosen[rule] = value
+    models = _choice_list(data.get("model"), MODELS, "'model'", fail)
+    rules, hip = _parse_rules(data.get("rules", {}), models, fail)
+    other = data.get("other_labels", [])
+    if not isinstance(other, list) or not all(isinstance(x, str) and x.strip() for x in other):
+        raise fail("'other_labels' must be a list of labels")
 
     table = data.get("landmarks")
     if not isinstance(table, dict) or not table:
@@ -285,7 +445,10 @@ def parse_markerset(text: str, source: str = "<string>") -> MarkerSet:
     landmarks: dict[str, tuple[tuple[str, ...], ...]] = {}
     for landmark, value in table.items():
         if landmark not in LANDMARKS:
-            raise fail(f"unknown landmark {landmark!r}; known: {', '.join(LANDMARKS)}")
+            raise fail(
+                f"unknown landmark {landmark!r}; the landmarks are listed in "
+                "anthropometry/markersets/LANDMARKS.md"
+            )
         landmarks[landmark] = _alternatives(
             value, lambda cause, lm=landmark: fail(f"{lm}: {cause}")
         )
@@ -293,21 +456,49 @@ def parse_markerset(text: str, source: str = "<string>") -> MarkerSet:
     markerset = MarkerSet(
         name=name.strip(),
         description=" ".join(description.split()),
-        model=model,
-        hip=tuple(dict.fromkeys(hip)),
-        knee=chosen["knee"],
-        ankle=chosen["ankle"],
-        hat=chosen["hat"],
+        models=models,
+        hip=hip,
+        rules=MappingProxyType(rules),
         landmarks=MappingProxyType(landmarks),
+        other_labels=tuple(x.strip() for x in other),
         source=source,
     )
-    unmapped = [lm for lm in markerset.required_landmarks if lm not in landmarks]
-    if unmapped:
-        raise fail(
-            f"model {model!r} with these rules needs landmarks that are not mapped: "
-            + ", ".join(unmapped)
-        )
+    everything = dict.fromkeys(landmarks, ("",))
+    for model in models:
+        _, _, unmapped = markerset._choose_rules(model, everything)
+        if unmapped:
+            raise fail(
+                f"model {model!r} with these rules needs landmarks that are not mapped: "
+                + ", ".join(unmapped)
+            )
     return markerset
+
+
+def _choice_list(value: object, choices: Sequence[str], what: str, fail) -> tuple[str, ...]:
+    """A string or non-empty list of strings from ``choices``, as a tuple without repeats."""
+    items = [value] if isinstance(value, str) else value
+    if not isinstance(items, list) or not items or any(v not in choices for v in items):
+        raise fail(f"{what} must be one of {', '.join(choices)} or a list of them, got {value!r}")
+    return tuple(dict.fromkeys(items))
+
+
+def _parse_rules(
+    rules: object, models: tuple[str, ...], fail
+) -> tuple[dict[str, tuple[str, ...]], tuple[str, ...]]:
+    """The [rules] table: every joint's alternatives (defaults filled in) and the hip rules."""
+    if not isinstance(rules, dict):
+        raise fail("[rules] must be a table")
+    unknown = sorted(set(rules) - {"hip", *RULES})
+    if unknown:
+        raise fail(f"unknown rules {', '.join(unknown)}")
+    hip = _choice_list(rules.get("hip", list(_HIPS)), _HIPS, "rules.hip", fail)
+    if "hat" in rules and "lower+hat" not in models:
+        raise fail("rules.hat applies to model 'lower+hat' only")
+    chosen = {}
+    for joint, choices in RULES.items():
+        value = rules.get(joint, list(_DEFAULT_RULES[joint]))
+        chosen[joint] = _choice_list(value, tuple(choices), f"rules.{joint}", fail)
+    return chosen, hip
 
 
 def _alternatives(value: object, fail) -> tuple[tuple[str, ...], ...]:
@@ -368,36 +559,43 @@ def _packaged(name: str) -> MarkerSet:
     return markerset
 
 
-def markerset_coverage(labels: Iterable[str]) -> list[Coverage]:
-    """How far ``labels`` (e.g. ``trial.labels``) serve each built-in set, in BUILTIN order.
-
-    Only the presence of labels is checked here; markers that are present but never seen are
-    reported by :func:`comfusion.body.model.compute_kinematic_com`.
-    """
+def markerset_coverage(
+    labels: Iterable[str], seen: Sequence[bool] | None = None
+) -> list[Coverage]:
+    """How far ``labels`` (e.g. ``trial.labels``; ``seen``: which have a valid sample) serve each
+    built-in set, in BUILTIN order: complete or not, what is missing, the model and fallbacks."""
     labels = tuple(labels)
     result = []
     for name in BUILTIN_MARKERSETS:
-        missing = load_markerset(name).missing(labels)
-        result.append(Coverage(name=name, complete=not missing, missing=missing))
+        plan = load_markerset(name).plan(labels, seen)
+        if isinstance(plan, Plan):
+            plan = Coverage(name, True, (), plan.model, plan.fallbacks, plan.recognised)
+        result.append(plan)
     return result
 
 
-def detect_markerset(labels: Iterable[str]) -> MarkerSet:
-    """The most complete built-in set that ``labels`` serve (a full body before a lower body).
-
-    ComfusionError naming the closest set and its missing labels when no built-in set is served.
-    """
-    coverage = markerset_coverage(labels)
-    complete = [c for c in coverage if c.complete]
+def detect_markerset(labels: Iterable[str], seen: Sequence[bool] | None = None) -> MarkerSet:
+    """The most specific built-in set that ``labels`` serve completely (see the module
+    docstring for the order); ComfusionError naming the closest set and what it lacks, by
+    anatomical meaning, when none is served."""
+    coverage = markerset_coverage(labels, seen)
+    complete = [(i, c) for i, c in enumerate(coverage) if c.complete]
     if complete:
-        # More segments first; BUILTIN order breaks ties (stable sort).
-        best = sorted(complete, key=lambda c: -len(load_markerset(c.name).segments))[0]
+        best = min(
+            complete,
+            key=lambda item: (
+                item[1].model != "full",
+                -item[1].recognised,
+                len(item[1].fallbacks),
+                item[0],
+            ),
+        )[1]
         return load_markerset(best.name)
     closest = min(coverage, key=lambda c: len(c.missing))
-    shown = ", ".join(closest.missing[:12])
-    more = f" and {len(closest.missing) - 12} more" if len(closest.missing) > 12 else ""
+    shown = ", ".join(closest.missing[:8])
+    more = f" and {len(closest.missing) - 8} more" if len(closest.missing) > 8 else ""
     raise ComfusionError(
         f"no built-in marker set matches the trial's labels; the closest, {closest.name!r}, "
-        f"lacks {shown}{more}; write a marker-set .toml file for these labels "
-        "(see comfusion.body.markersets) and pass it as the marker set"
+        f"lacks the {shown}{more}; write a marker-set .toml file for these labels "
+        "(see anthropometry/markersets/LANDMARKS.md) and pass it as the marker set"
     )

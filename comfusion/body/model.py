@@ -5,8 +5,10 @@ stages of the body model in order (each stage a plain function over arrays, vect
 frames; SI units, lab frame of the file):
 
 1. markers -> landmarks: the marker set (:mod:`.markersets`) names the labels (several markers
-   per landmark = their centroid); short gaps are filled by PCHIP interpolation
-   (:func:`~comfusion.body.gaps.fill_gaps`), long ones stay NaN.
+   per landmark = their centroid) and its plan picks, per joint and side, the first rule the
+   trial's markers serve; short gaps are filled by PCHIP interpolation
+   (:func:`~comfusion.body.gaps.fill_gaps`), long ones stay NaN. The units of the subject
+   measurements are decided against these landmarks (:mod:`.measurements`).
 2. landmarks -> joint centres (:mod:`.joints`): hip by Harrington et al. 2007 (default) or Davis
    et al. 1991, lumbar (LJC) by Dumas & Wojtusch 2018, cervical (CJC) by Dumas et al. 2007,
    knee/ankle by the Plug-in Gait chord function or the epicondyle/malleolus midpoint, shoulder,
@@ -15,6 +17,9 @@ frames; SI units, lab frame of the file):
 3. joint centres -> segment geometry (:func:`~comfusion.body.segments.segment_geometry`): origin,
    axes and length of each segment as the table defines them.
 4. geometry -> segment CoMs -> whole-body CoM (:mod:`.segments`).
+5. the sanity rules (:mod:`.sanity`): joint centres and segment CoMs near their markers,
+   plausible and stable segment lengths, the CoM inside the markers; frames that fail are NaN
+   (DataWarning), a trial that fails throughout is refused (ComfusionError).
 
 The anthropometric table is loaded here, once, by name; every stage takes the
 :class:`~comfusion.body.tables.AnthropometricTable` itself. Every rule, fallback and approximation
@@ -38,8 +43,11 @@ import numpy as np
 
 from comfusion._shared.arrays import missing_rows
 from comfusion.body.gaps import GapRecord, fill_gaps
-from comfusion.body.joints import HEAD_VERTEX_RATIO, joint_centres, subject_dimensions
-from comfusion.body.markersets import MarkerSet, detect_markerset, label_candidates, load_markerset
+from comfusion.body.joints import HEAD_VERTEX_RATIO, joint_centres
+from comfusion.body.labels import LabelIndex
+from comfusion.body.markersets import MarkerSet, Plan, detect_markerset, load_markerset
+from comfusion.body.measurements import MeasurementUnit, measurement_units, subject_dimensions
+from comfusion.body.sanity import check_kinematics
 from comfusion.body.segments import (
     TOE_FOOT_FRACTION,
     SegmentGeometry,
@@ -67,7 +75,10 @@ class KinematicCoM:
     without a body mass, ``segment_com`` (n, S, 3) m when requested. ``joint_centres`` maps names
     such as "LHJC", "RKJC", "LJC", "CJC" to (n, 3) m; ``geometry`` maps segment names to their
     :class:`SegmentGeometry`. ``gaps`` lists every run of missing samples of a marker the model
-    uses; ``notes`` every rule, fallback and approximation used.
+    uses; ``notes`` every rule, fallback and approximation used. ``hip`` is the hip rule used
+    (the marker set's default unless one was asked for), ``model`` the model the plan chose,
+    ``rules`` the rule per joint and side, ``measurement_units`` how each PROCESSING length was
+    read, ``warnings`` the DataWarnings issued (also in ``notes``).
     """
 
     com: np.ndarray
@@ -84,6 +95,10 @@ class KinematicCoM:
     notes: list[str] = field(default_factory=list)
     joint_centres: Mapping[str, np.ndarray] = field(default_factory=dict)
     geometry: Mapping[str, SegmentGeometry] = field(default_factory=dict)
+    model: str = "full"
+    rules: Mapping[str, str] = field(default_factory=dict)
+    measurement_units: tuple[MeasurementUnit, ...] = ()
+    warnings: tuple[str, ...] = ()
 
 
 def compute_kinematic_com(
@@ -93,40 +108,50 @@ def compute_kinematic_com(
     table: str = "dumas",
     sex: str = "male",
     mass_kg: float | None = None,
-    hip: str = "harrington",
+    hip: str | None = None,
     max_gap_frames: int = 10,
     segments: bool = False,
     vertical: np.ndarray | None = None,
 ) -> KinematicCoM:
     """Geometric whole-body CoM of a :class:`comfusion.io.trial.Trial`, frame by frame.
 
-    ``markerset``: a built-in name, a TOML path or a MarkerSet; None detects the most complete
-    built-in set. ``table`` "dumas" (Dumas et al. 2007 with its corrigendum) or "deleva" (de Leva
-    1996); ``sex`` "male" or "female"; ``hip`` "harrington" or "davis". Gaps of at most
-    ``max_gap_frames`` samples inside a marker's trajectory are filled by PCHIP interpolation;
-    longer ones leave ``com`` NaN on exactly the frames where a required marker is missing, with
-    a DataWarning naming them. ``mass_kg`` only scales ``segment_mass_kg`` (the CoM needs the
-    mass fractions alone). ``segments=True`` also returns each segment's CoM, (n, S, 3) m.
-    ``vertical`` (3,) is the lab's up direction for the upright HAT of marker sets without
-    shoulder markers (None: the lab axis nearest to the legs' mean direction).
+    ``markerset``: a built-in name, a TOML path or a MarkerSet; None detects the most specific
+    built-in set the labels serve. ``table`` "dumas" (Dumas et al. 2007 with its corrigendum) or
+    "deleva" (de Leva 1996); ``sex`` "male" or "female"; ``hip`` "harrington" or "davis", None
+    for the marker set's default (its first hip rule). Gaps of at most ``max_gap_frames``
+    samples inside a marker's trajectory are filled by PCHIP interpolation; longer ones leave
+    ``com`` NaN on exactly the frames where a required marker is missing, with a DataWarning
+    naming them. ``mass_kg`` only scales ``segment_mass_kg`` (the CoM needs the mass fractions
+    alone). ``segments=True`` also returns each segment's CoM, (n, S, 3) m. ``vertical`` (3,) is
+    the lab's up direction for the upright HAT of marker sets without shoulder markers (None:
+    the lab axis nearest to the legs' mean direction).
 
-    Raises ComfusionError when no marker set fits, a required marker is absent or never seen, or
-    an option is invalid. Units: m, lab frame of the file.
+    Raises ComfusionError when no marker set fits, a required marker is absent or never seen,
+    an option is invalid, or the result fails the sanity rules throughout
+    (:mod:`comfusion.body.sanity`). Units: m, lab frame of the file.
     """
     tab = load_table(table, sex)  # the one load of the table: every step below is given it
-    ms = detect_markerset(trial.labels) if markerset is None else load_markerset(markerset)
+    seen = ~np.all(np.isnan(trial.points[:, :, 0]), axis=0)
+    ms = detect_markerset(trial.labels, seen) if markerset is None else load_markerset(markerset)
+    hip = ms.hip[0] if hip is None else hip
     _check_options(ms, hip, max_gap_frames, mass_kg)
+    plan = ms.plan(trial.labels, seen)
+    if not isinstance(plan, Plan):
+        raise ComfusionError(
+            f"marker set {ms.name!r} needs markers this trial lacks: {'; '.join(plan.missing)}"
+        ).with_path(trial.path)
 
-    sources = _resolve_markers(trial, ms)
+    sources = _resolve_markers(trial, plan, seen)
     filled, gaps = _filled_markers(trial, sources, max_gap_frames)
     landmarks = {
         landmark: np.mean([filled[i] for i in indices], axis=0)
         for landmark, indices in sources.items()
     }
-    dims = subject_dimensions(trial.subject.measurements, landmarks, ms, hip)
-    points, rule_notes = joint_centres(landmarks, ms, dims, hip, tab.sex)
+    measurements, decisions = measurement_units(trial.subject, landmarks)
+    dims = subject_dimensions(measurements, landmarks, plan, hip)
+    points, rule_notes = joint_centres(landmarks, plan, dims, hip, tab.sex)
     geometry = segment_geometry(
-        points, tab, model=ms.model, hat=ms.hat, marker_radius_m=dims.radius, vertical=vertical
+        points, tab, model=plan.model, hat=plan.hat, marker_radius_m=dims.radius, vertical=vertical
     )
     names = tuple(geometry)
     per_segment = np.stack([segment_com(geometry[name], tab) for name in names], axis=1)
@@ -135,11 +160,27 @@ def compute_kinematic_com(
     every_marker = ~np.any([missing_rows(positions) for positions in filled.values()], axis=0)
     valid = every_marker & np.isfinite(com).all(axis=1)
     com[~valid] = np.nan
+    sanity = check_kinematics(
+        points,
+        geometry,
+        per_segment,
+        com,
+        tab,
+        fractions,
+        first_frame=trial.first_frame,
+        path=trial.path,
+    )
+    valid &= ~sanity.bad
+    com[~valid] = np.nan
 
     notes = [f"marker set {ms.name}: {ms.description}", f"table: {tab.citation}"]
+    notes += [line for line in plan.fallbacks if not line.startswith(("HAT", "model"))]
+    notes += _unit_notes(decisions)
     notes += dims.notes + rule_notes
-    notes += _model_notes(tab, ms, sex)
+    notes += _model_notes(tab, plan, sex)
     notes += _gap_notes(trial, gaps, max_gap_frames, every_marker)
+    issued = _warn(trial, plan, decisions, sanity.warnings)
+    notes += sanity.warnings
 
     centres = {k: v for k, v in points.items() if k not in landmarks}
     return KinematicCoM(
@@ -157,7 +198,55 @@ def compute_kinematic_com(
         notes=notes,
         joint_centres=MappingProxyType(centres),
         geometry=MappingProxyType(geometry),
+        model=plan.model,
+        rules=plan.rules,
+        measurement_units=tuple(decisions),
+        warnings=tuple(issued),
     )
+
+
+def _unit_notes(decisions: list[MeasurementUnit]) -> list[str]:
+    """One note when a subject measurement is not in Vicon's mm or is not used; none for the
+    unremarkable case (every length in mm, plausible); ``inspect`` lists every decision."""
+    unusual = [d for d in decisions if d.unit != "mm"]
+    if not unusual:
+        return []
+    shown = "; ".join(
+        f"{d.name} {d.written:g} read as {d.unit}" if d.unit else f"{d.name} {d.written:g} not used"
+        for d in unusual[:6]
+    )
+    more = f" and {len(unusual) - 6} more" if len(unusual) > 6 else ""
+    return [f"subject measurements, units decided against the markers: {shown}{more}"]
+
+
+def _warn(
+    trial: Trial, plan: Plan, decisions: list[MeasurementUnit], findings: list[str]
+) -> list[str]:
+    """Issue the DataWarnings of a result (attributed to the caller of compute_kinematic_com):
+    the HAT once, measurements not used, the sanity findings. Returns their messages."""
+    messages = []
+    if plan.model == "lower+hat":
+        placement = {
+            "shoulders": "from the shoulder markers",
+            "thorax": "from C7 and the jugular notch",
+            "pelvis": "kept upright",
+        }[plan.hat]
+        hat = f"head, arms and trunk modelled as ONE segment (HAT, {placement})"
+        if plan.markerset.model == "full":
+            hat = f"no head or arm markers: {hat}"
+        else:
+            hat = f"{hat}, as marker set {plan.markerset.name} does"
+        messages.append(f"{hat}; about 1-3 cm of extra CoM uncertainty")
+    unused = [d.name for d in decisions if not d.unit]
+    if unused:
+        messages.append(
+            f"subject measurements {', '.join(unused)} are implausible in every unit and not used"
+        )
+    messages += findings
+    for message in messages:
+        # attributed to the caller of compute_kinematic_com (this <- compute_kinematic_com <- it)
+        warnings.warn(f"{trial.path}: {message}", DataWarning, stacklevel=3)
+    return messages
 
 
 def _check_options(ms: MarkerSet, hip: str, max_gap_frames: int, mass_kg: float | None) -> None:
@@ -215,56 +304,35 @@ def _gap_notes(
     return notes
 
 
-def _resolve_markers(trial: Trial, ms: MarkerSet) -> dict[str, tuple[int, ...]]:
-    """Trial point indices of every required landmark (several = centroid); ComfusionError
-    naming every required label that is absent or never seen."""
-    seen = ~np.all(np.isnan(trial.points[:, :, 0]), axis=0)
+def _resolve_markers(
+    trial: Trial, plan: Plan, seen: np.ndarray
+) -> dict[str, tuple[int, ...]]:
+    """Trial point indices of every landmark of the plan (several = centroid); among markers
+    that carry the same label, the seen one with the fewest gaps."""
+    index = LabelIndex(trial.labels, seen)
     gaps = np.isnan(trial.points[:, :, 0]).mean(axis=0)
-    chosen: dict[str, tuple[int, ...]] = {}
-    problems: list[str] = []
-    for landmark in ms.required_landmarks:
-        alternatives = ms.landmarks[landmark]
-        found = None
-        for alternative in alternatives:
-            indices = []
-            for spec in alternative:
-                candidates = [i for i in label_candidates(trial.labels, spec) if seen[i]]
-                if not candidates:
-                    break
-                indices.append(min(candidates, key=lambda i: gaps[i]))
-            else:
-                found = tuple(indices)
-                break
-        if found is None:
-            for spec in alternatives[0]:
-                present = label_candidates(trial.labels, spec)
-                if not present:
-                    problems.append(f"{spec} (absent)")
-                elif not any(seen[i] for i in present):
-                    problems.append(f"{spec} (no valid frame)")
-            if len(alternatives) > 1:
-                problems[-1] += f" [or {ms.describe(landmark)}]"
-        else:
-            chosen[landmark] = found
-    if problems:
-        raise ComfusionError(
-            f"marker set {ms.name!r} needs markers this trial lacks: {', '.join(problems)}"
-        ).with_path(trial.path)
-    return chosen
+    return {
+        landmark: tuple(
+            min(index.candidates(spec, only_seen=True), key=lambda i: gaps[i])
+            for spec in alternative
+        )
+        for landmark, alternative in plan.landmarks.items()
+    }
 
 
-def _model_notes(tab: AnthropometricTable, ms: MarkerSet, sex: str) -> list[str]:
-    """The rules and approximations of the marker set's model with this table."""
+def _model_notes(tab: AnthropometricTable, plan: Plan, sex: str) -> list[str]:
+    """The rules and approximations of the plan's model with this table."""
     notes = []
-    if tab.name == "dumas" or ms.model != "full":
+    if tab.name == "dumas" or plan.model != "full":
         notes.append(
             "lumbar joint centre: Dumas & Wojtusch 2018 regression on the pelvic width "
-            f"({sex}); knee {ms.knee}, ankle {ms.ankle} rule"
+            f"({sex}); knee {_sided(plan, 'knee')}, ankle {_sided(plan, 'ankle')} rule"
         )
-    if ms.model == "full":
+    if plan.model == "full":
         notes.append(
             f"cervical joint centre: Dumas et al. 2007 regression from C7 and CLAV ({sex}); "
             "shoulder, elbow, wrist and hand centres: Plug-in Gait rules"
+            + _arm_rules(plan)
         )
         if tab.name == "dumas":
             notes.append(
@@ -284,15 +352,38 @@ def _model_notes(tab: AnthropometricTable, ms: MarkerSet, sex: str) -> list[str]
             )
     else:
         params = hat_parameters(tab)
-        if ms.hat == "shoulders":
-            placement = "axis and size from the origin to the mid-shoulder markers"
-        else:
-            placement = "kept upright along the lab vertical, sized by thigh + shank length"
+        placement = {
+            "shoulders": "axis and size from the origin to the mid-shoulder markers",
+            "thorax": "axis and size from the origin to the midpoint of C7 and CLAV",
+            "pelvis": "kept upright along the lab vertical, sized by thigh + shank length",
+        }[plan.hat]
+        reduced = (
+            "; the trial has no head or arm markers for the set's full model"
+            if plan.markerset.model == "full"
+            else ""
+        )
         notes.append(
             f"HAT: head, arms and trunk as ONE rigid segment ({100 * params.mass_fraction:.1f} % "
             f"of body mass) in a neutral posture, origin {params.origin}, {placement}; arm swing "
             "and trunk/head motion relative to it are ignored, which adds about 1-3 cm of "
             "whole-body CoM error in walking (more with large arm or trunk motion, or trunk "
-            "proportions unlike the table's adults)"
+            f"proportions unlike the table's adults){reduced}"
         )
     return notes
+
+
+def _sided(plan: Plan, joint: str) -> str:
+    """``chord`` or ``midpoint (left), chord (right)`` when the sides differ."""
+    left, right = plan.rule(joint, "L"), plan.rule(joint, "R")
+    return left if left == right else f"{left} (left), {right} (right)"
+
+
+def _arm_rules(plan: Plan) -> str:
+    """The non-Plug-in Gait arm rules used, as a clause (empty for Plug-in Gait throughout)."""
+    default = {"elbow": "chord", "wrist": "bar", "hand": "chord"}
+    other = [
+        f"{joint} {_sided(plan, joint)}"
+        for joint in default
+        if {plan.rule(joint, "L"), plan.rule(joint, "R")} != {default[joint]}
+    ]
+    return f" except {', '.join(other)}" if other else ""

@@ -20,7 +20,8 @@ Units and frames: points (n, 3) m in the lab frame of the file; segment axes (n,
 segment's X, Y, Z unit vectors as columns in the lab frame; lengths (n,) m; mass fractions of the
 whole-body mass.
 
-May import: :mod:`.tables`, :mod:`.geometry`, :mod:`.joints` (constants), ``comfusion.errors``.
+May import: :mod:`.tables`, :mod:`.geometry`, :mod:`.measurements` (constants),
+``comfusion.errors``.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from comfusion.body.geometry import dot, frame_from_y, mid, norm, pelvis_axes, stack_axes, unit
-from comfusion.body.joints import DEFAULT_MARKER_DIAMETER_M
+from comfusion.body.measurements import DEFAULT_MARKER_DIAMETER_M
 from comfusion.body.tables import AnthropometricTable
 from comfusion.errors import ComfusionError
 
@@ -258,7 +259,8 @@ def segment_geometry(
     and CERV (skin points under CLAV and C7), LFHD, RFHD, LBHD, RBHD and per side SJC, EJC, WJC,
     HND (hand centre) and the markers ELB, WRA, WRB. ``model="lower+hat"`` with
     ``hat="shoulders"`` adds LSHO and RSHO: the HAT axis points from its origin (Dumas LJC, de Leva
-    mid-HJC) to the mid-shoulder markers and its length is their median distance. ``hat="pelvis"``
+    mid-HJC) to the mid-shoulder markers and its length is their median distance; ``hat="thorax"``
+    the same towards the midpoint of C7 and CLAV. ``hat="pelvis"``
     keeps the HAT upright along ``vertical`` (a lab-frame unit vector; None: the lab axis nearest
     to the trial-mean mid-ankle -> mid-ASIS direction), sized by the thigh + shank length.
     ``marker_radius_m`` moves ANK and HEE onto the skin for de Leva's LMAL and HEEL. The rightward
@@ -309,6 +311,8 @@ def _required_points(table: str, model: str, hat: str | None) -> list[str]:
         names += [s + p for s in "LR" for p in ("SJC", "EJC", "WJC", "HND", "ELB", "WRA", "WRB")]
     elif hat == "shoulders":
         names += ["LSHO", "RSHO"]
+    elif hat == "thorax":
+        names += ["C7", "CLAV"]
     return names
 
 
@@ -357,9 +361,11 @@ def _hat(
     origin = p["LJC"] if table.name == "dumas" else midh
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN trial: NaN size
-        if hat == "shoulders":
-            # Axis and size from the shoulder markers (nominally level with CJC / SUPR).
-            towards = mid(p["LSHO"], p["RSHO"]) - origin
+        if hat in ("shoulders", "thorax"):
+            # Axis and size from the shoulder markers, or from C7 and the jugular notch (both
+            # nominally level with CJC / SUPR).
+            top = mid(p["LSHO"], p["RSHO"]) if hat == "shoulders" else mid(p["C7"], p["CLAV"])
+            towards = top - origin
             y_hat = unit(towards)
             size = np.nanmedian(norm(towards))
         else:

@@ -242,12 +242,13 @@ class AnthropometricTable:
 
 
 def data_folder() -> Traversable:
-    """The folder of the packaged data (``comfusion.anthropometry`` once installed; the
-    repository's top-level ``anthropometry/`` when comfusion runs from a source checkout)."""
-    try:
-        return files("comfusion.anthropometry")
-    except ModuleNotFoundError:
-        return files("comfusion").joinpath("..", "anthropometry")
+    """The folder of the packaged data: the repository's top-level ``anthropometry/`` when
+    comfusion runs from a source checkout (also one imported through ``PYTHONPATH`` while
+    another checkout is installed in editable mode), else ``comfusion.anthropometry``."""
+    checkout = files("comfusion").joinpath("..", "anthropometry")
+    if checkout.joinpath("markersets").is_dir():
+        return checkout
+    return files("comfusion.anthropometry")
 
 
 def _non_negative(value: float | np.ndarray, what: str) -> np.ndarray:

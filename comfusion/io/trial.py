@@ -30,6 +30,10 @@ class SubjectInfo:
     height_m: float | None = None
     # Plug-in Gait subject measurements by their PROCESSING name, lengths in m, angles in rad.
     measurements: dict[str, float] = field(default_factory=dict)
+    # The length measurements as written in the file, and the unit decided for each ("" when
+    # no unit is plausible); see comfusion.io.subject.decide_measurement_units.
+    measurements_written: dict[str, float] = field(default_factory=dict)
+    measurement_units: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
