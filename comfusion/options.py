@@ -62,7 +62,8 @@ class Options:
     """Settings of one estimate (the options of ``comfusion run``); SI units.
 
     ``crossover`` None means ``auto`` in zero-phase mode and ``fixed`` (the paper's filter at
-    ``f1_hz``, ``f2_hz``) in causal mode. Invalid values raise ComfusionError.
+    ``f1_hz``, ``f2_hz``) in causal mode; ``hip`` None the marker set's default (the Estimate's
+    options carry the rule used). Invalid values raise ComfusionError.
     """
 
     method: str = _setting(
@@ -130,10 +131,11 @@ class Options:
         "--markerset",
         "Built-in marker set name or a marker-set TOML file [default: detected].",
     )
-    hip: str = _setting(
-        "harrington",
+    hip: str | None = _setting(
+        None,
         "--hip",
-        "Hip joint centre regression.",
+        "Hip joint centre regression [default: the marker set's default, its first hip rule; "
+        "the rule used is recorded].",
         choices=HIPS,
         record="hip",
         label="hip joint centres",

@@ -18,7 +18,7 @@ left (io, body, plates, fusion); nothing to its right (results, app, study).
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -517,7 +517,7 @@ def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
         frame=trial.frame_numbers,
         time=trial.time_s,
         kin=body.com,
-        options=options,
+        options=replace(options, hip=body.hip),  # the hip rule used, recorded
         markerset=body.markerset,
         point_rate_hz=trial.point_rate_hz,
         analog_rate_hz=trial.analog_rate_hz,

@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from ..body.markersets import markerset_coverage
+from ..body.model import trial_measurements
 from ..errors import ComfusionError
 from ..io import read_trial
 from ..options import FLIGHT_THRESHOLD_N
@@ -74,10 +75,18 @@ def describe_trial(path: str) -> dict:
                 mass_from_plates = mass_from_standing(
                     signals, FLIGHT_THRESHOLD_N, trial.point_rate_hz
                 )
+    seen = ~np.all(np.isnan(trial.points[:, :, 0]), axis=0)
     coverage = [
-        {"name": c.name, "complete": c.complete, "missing": list(c.missing)}
-        for c in markerset_coverage(trial.labels)
+        {
+            "name": c.name,
+            "complete": c.complete,
+            "missing": list(c.missing),
+            "model": c.model,
+            "fallbacks": list(c.fallbacks),
+        }
+        for c in markerset_coverage(trial.labels, seen)
     ]
+    measurements, decisions, plan = trial_measurements(trial)
     return {
         "file": str(trial.path),
         "manufacturer": trial.manufacturer,
@@ -101,8 +110,19 @@ def describe_trial(path: str) -> dict:
         "body_mass_source": trial.subject.body_mass_source,
         "mean_vertical_force_mass_kg": _finite_or_none(mass_from_plates, 3),
         "height_m": _finite_or_none(trial.subject.height_m, 4),
-        "measurements": {k: round(v, 6) for k, v in sorted(trial.subject.measurements.items())},
+        "measurements": {k: round(v, 6) for k, v in sorted(measurements.items())},
+        "measurement_units": [
+            {
+                "name": d.name,
+                "written": d.written,
+                "unit": d.unit or None,
+                "value_m": _finite_or_none(d.value_m),
+                "basis": d.basis,
+            }
+            for d in decisions
+        ],
         "markersets": coverage,
+        "markerset_detected": plan.markerset.name if plan is not None else None,
         "notes": list(trial.notes),
     }
 
@@ -161,10 +181,20 @@ def format_description(d: dict) -> str:
             row = []
     if row:
         lines.append("  " + ", ".join(row))
+    if d["measurement_units"]:
+        lines.append("measurements (PROCESSING lengths, unit decided by plausibility)")
+        for m in d["measurement_units"]:
+            read = f"{m['unit']} -> {m['value_m']:g} m" if m["unit"] else "not used"
+            lines.append(f"  {m['name']} {m['written']:g}: {read} ({m['basis']})")
     if d["markersets"]:
-        lines.append("marker sets")
+        detected = d["markerset_detected"]
+        lines.append("marker sets" + (f" (detected: {detected})" if detected else " (none fits)"))
         for c in d["markersets"]:
-            status = "served" if c["complete"] else "missing " + " ".join(c["missing"])
+            if c["complete"]:
+                fallbacks = f"; {'; '.join(c['fallbacks'])}" if c["fallbacks"] else ""
+                status = f"served, model {c['model']}{fallbacks}"
+            else:
+                status = "lacks the " + "; ".join(c["missing"])
             lines.append(f"  {c['name']}: {status}")
     for note in d["notes"]:
         lines.append(f"note        {note}")

@@ -61,7 +61,7 @@ from comfusion.body.measurements import (
     MeasurementUnit,
     measurement_units,
 )
-from comfusion.body.model import KinematicCoM, compute_kinematic_com
+from comfusion.body.model import KinematicCoM, compute_kinematic_com, trial_measurements
 from comfusion.body.sanity import check_kinematics
 from comfusion.body.segments import (
     HatParameters,
@@ -120,5 +120,6 @@ __all__ = [
     "segment_geometry",
     "segment_mass_fractions",
     "table_as_dict",
+    "trial_measurements",
     "whole_body_com",
 ]

@@ -63,7 +63,7 @@ from comfusion.errors import ComfusionError, DataWarning
 if TYPE_CHECKING:
     from comfusion.io.trial import Trial
 
-__all__ = ["KinematicCoM", "compute_kinematic_com"]
+__all__ = ["KinematicCoM", "compute_kinematic_com", "trial_measurements"]
 
 
 @dataclass(frozen=True)
@@ -203,6 +203,30 @@ def compute_kinematic_com(
         measurement_units=tuple(decisions),
         warnings=tuple(issued),
     )
+
+
+def trial_measurements(
+    trial: Trial, markerset: str | Path | MarkerSet | None = None
+) -> tuple[dict[str, float], list[MeasurementUnit], Plan | None]:
+    """The subject measurements (m) of a trial with their units decided against the markers of
+    ``markerset`` (None: the detected set), the decisions, and the plan (None when no set fits:
+    the units are then decided from the file alone). What ``inspect`` reports."""
+    seen = ~np.all(np.isnan(trial.points[:, :, 0]), axis=0)
+    try:
+        ms = detect_markerset(trial.labels, seen) if markerset is None else load_markerset(markerset)
+    except ComfusionError:
+        measurements, decisions = measurement_units(trial.subject)
+        return measurements, decisions, None
+    plan = ms.plan(trial.labels, seen)
+    if not isinstance(plan, Plan):
+        measurements, decisions = measurement_units(trial.subject)
+        return measurements, decisions, None
+    landmarks = {
+        landmark: np.mean([trial.points[:, i] for i in indices], axis=0)
+        for landmark, indices in _resolve_markers(trial, plan, seen).items()
+    }
+    measurements, decisions = measurement_units(trial.subject, landmarks)
+    return measurements, decisions, plan
 
 
 def _unit_notes(decisions: list[MeasurementUnit]) -> list[str]:

@@ -4,8 +4,8 @@
 al. 2007 whole body) whose TRUE inertial parameters differ from the table, a motion whose true
 centre of mass (CoM) and angular momentum about it are known at every analog sample, the contact
 wrench of the Newton-Euler equations (Carpentier et al. 2015, eq. 3-6), that wrench distributed
-over the feet and the force plates under them, and Plug-in Gait markers with noise, soft-tissue
-artefact and gaps. ``write_simulation(sim, out)`` writes ``OUT.c3d``, ``OUT.truth.csv`` and
+over the feet and the force plates under them, and the markers of a lab's protocol (Plug-in Gait by
+default; ``SimulationConfig.protocol``) with noise, soft-tissue artefact and gaps. ``write_simulation(sim, out)`` writes ``OUT.c3d``, ``OUT.truth.csv`` and
 ``OUT.truth.json``.
 
 Frames and units. Everything is SI in the lab frame: x forward (the direction of progression), y
@@ -41,6 +41,7 @@ The subpackage, in the order data flows through it (each module imports only mod
 ``momentum``    the running momentum design (least squares over one stride)
 ``calibration`` the scenario's design at the CoM height that suits the legs, refined
 ``plates``      plate layouts, the wrench split over feet and plates, plate channels
+``protocols``   the marker protocols: each one's labels and anatomical placement on the body
 ``markers``     markers and joint centres on the bone, soft tissue, noise, gaps
 ``simulation``  the Simulation type, simulate(), the diagnostics
 ``write``       the C3D and truth files (imported only here)

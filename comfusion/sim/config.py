@@ -20,6 +20,17 @@ from ..errors import ComfusionError
 __all__ = ["SCENARIOS", "SimulationConfig"]
 
 SCENARIOS = ("treadmill-walk", "treadmill-run", "overground-walk", "standing")
+# The marker protocols (their labels and placement: comfusion.sim.protocols).
+PROTOCOL_NAMES = (
+    "plugin-gait",
+    "cgm2",
+    "davis",
+    "ior",
+    "helen-hayes",
+    "codamotion",
+    "clusters",
+    "anatomical",
+)
 
 # Plates per scenario: the default, and the counts a layout exists for.
 _DEFAULT_PLATES = {"treadmill-walk": 2, "treadmill-run": 1, "overground-walk": 3, "standing": 2}
@@ -115,6 +126,11 @@ class SimulationConfig:
     force_offset_n: float = _option(5.0, "SD of constant force-channel offsets", "N")
     moment_offset_nm: float = _option(1.0, "SD of constant moment-channel offsets", "N·m")
     subject_name: str = _option("Sim01", "subject name written to SUBJECTS:NAMES")
+    protocol: str = _option(
+        "plugin-gait",
+        "marker protocol: plugin-gait | cgm2 | davis | ior | helen-hayes | codamotion | clusters "
+        "| anatomical (labels and anatomical placement, comfusion.sim.protocols)",
+    )
 
     def resolved(self) -> SimulationConfig:
         """The config with scenario defaults filled in, validated (ComfusionError if invalid)."""
@@ -164,6 +180,8 @@ def _check_choices(cfg: SimulationConfig) -> None:
         _fail(f"unknown scenario {cfg.scenario!r}; choose one of {', '.join(SCENARIOS)}")
     if cfg.sex not in ("male", "female"):
         _fail(f"sex must be 'male' or 'female', got {cfg.sex!r}")
+    if cfg.protocol not in PROTOCOL_NAMES:
+        _fail(f"unknown protocol {cfg.protocol!r}; choose one of {', '.join(PROTOCOL_NAMES)}")
 
 
 def _check_rates_and_body(cfg: SimulationConfig) -> None:

@@ -1,5 +1,6 @@
-"""Markers: trajectories of the 36 Plug-in Gait markers and the joint centres on the bone, and
-the markers as a camera system reports them (soft-tissue artefact, white noise, gaps).
+"""Markers: trajectories of the protocol's markers (the 36 Plug-in Gait markers by default; see
+``protocols``) and the joint centres on the bone, and the markers as a camera system reports them
+(soft-tissue artefact, white noise, gaps).
 
 The soft-tissue artefact is band-limited noise (0.3-3 Hz) in each segment's frame, half common
 to the segment's markers and half each marker's own, with a vector RMS per segment of _STA_RMS
@@ -12,6 +13,7 @@ Units: m, lab frame; rates in Hz. Imports: ``config``, ``geometry``, ``signals``
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -36,16 +38,24 @@ _JOINT_CENTRE_SEGMENT = {
 }  # fmt: skip
 
 
-def bone_markers(body: TrueBody, rotations: np.ndarray, origins: np.ndarray):
-    """Marker and joint-centre trajectories on the bone, (n, 36, 3) and (n, J, 3), m, from the
-    segment frames (n, S, 3, 3) and origins (n, S, 3)."""
+def bone_markers(
+    body: TrueBody,
+    rotations: np.ndarray,
+    origins: np.ndarray,
+    sites: Mapping[str, tuple[str, np.ndarray]] | None = None,
+    placed: Sequence[str] = MARKERS,
+):
+    """Marker and joint-centre trajectories on the bone, (n, M, 3) and (n, J, 3), m, from the
+    segment frames (n, S, 3, 3) and origins (n, S, 3). ``placed`` names each marker's site in
+    ``sites`` (default: the Plug-in Gait markers of ``body.sites``)."""
+    sites = body.sites if sites is None else sites
 
-    def place(label):
-        segment, local = body.sites[label]
+    def place(site):
+        segment, local = sites[site]
         s = SEGMENTS.index(segment)
         return origins[:, s] + rotate(rotations[:, s], local)
 
-    markers = np.stack([place(label) for label in MARKERS], axis=1)
+    markers = np.stack([place(site) for site in placed], axis=1)
     joints = []
     for label in JOINT_CENTRES:
         if label == "HV":
@@ -63,15 +73,19 @@ def measured_markers(
     rng_noise: np.random.Generator,
     rng_sta: np.random.Generator,
     rng_gaps: np.random.Generator,
+    segments: Sequence[str] | None = None,
 ) -> np.ndarray:
     """Markers as a camera system reports them: soft-tissue artefact (band 0.3-3 Hz, moving with
-    the segment), white noise, and gaps (NaN)."""
+    the segment), white noise, and gaps (NaN). ``segments``: each marker's segment (default:
+    those of the Plug-in Gait markers)."""
     n = clean.shape[0]
     out = clean.copy()
+    if segments is None:
+        segments = [body.sites[label][0] for label in MARKERS]
     if cfg.soft_tissue and cfg.soft_tissue_scale > 0 and n > 10:
         by_segment: dict[str, list[int]] = {}
-        for i, label in enumerate(MARKERS):
-            by_segment.setdefault(body.sites[label][0], []).append(i)
+        for i, segment in enumerate(segments):
+            by_segment.setdefault(segment, []).append(i)
         for segment, members in by_segment.items():
             rms = _STA_RMS[TABLE_ROW[segment]] * cfg.soft_tissue_scale / math.sqrt(3)
             common = band_noise(rng_sta, n, 3, 0.3, 3.0, cfg.point_rate_hz)
@@ -82,15 +96,15 @@ def measured_markers(
                 out[:, i] += rotate(rotations[:, s], local)
     if cfg.marker_noise_m > 0:
         out += cfg.marker_noise_m * rng_noise.standard_normal(out.shape)
-    out[_gap_mask(cfg, rng_gaps, n)] = np.nan
+    out[_gap_mask(cfg, rng_gaps, n, out.shape[1])] = np.nan
     return out
 
 
-def _gap_mask(cfg: SimulationConfig, rng, n_frames: int) -> np.ndarray:
+def _gap_mask(cfg: SimulationConfig, rng, n_frames: int, n_markers: int) -> np.ndarray:
     """(n_frames, n_markers) True where a marker is missing."""
-    mask = np.zeros((n_frames, len(MARKERS)), dtype=bool)
+    mask = np.zeros((n_frames, n_markers), dtype=bool)
     for _ in range(cfg.gaps):
-        marker = int(rng.integers(len(MARKERS)))
+        marker = int(rng.integers(n_markers))
         length = max(1, round(rng.uniform(cfg.gap_min_s, cfg.gap_max_s) * cfg.point_rate_hz))
         start = int(rng.integers(0, max(1, n_frames - length)))
         mask[start : start + length, marker] = True

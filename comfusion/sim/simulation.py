@@ -10,8 +10,8 @@ gives byte-identical files.
 Units: SI in the lab frame (x forward, y left, z up, the floor at z = 0, gravity (0, 0, -g)).
 Analog-rate arrays have one row per analog sample (j at t = j / analog rate), point-rate arrays
 one per point frame. Imports: ``calibration``, ``config``, ``dynamics``, ``geometry``,
-``markers``, ``motion``, ``plates``, ``pose``, ``signals`` and ``truebody`` of the simulator (not
-``write``), ``comfusion._shared``.
+``markers``, ``motion``, ``plates``, ``pose``, ``protocols``, ``signals`` and ``truebody`` of the
+simulator (not ``write``), ``comfusion._shared``.
 """
 
 from __future__ import annotations
@@ -33,7 +33,8 @@ from .motion import Design
 from .plates import SimulatedPlate, distribute, make_plates, plate_layout
 from .pose import pose
 from .signals import PAD
-from .truebody import JOINT_CENTRES, MARKERS, SEGMENTS, TrueBody, build_body, sole_points
+from .protocols import protocol_markers, protocol_sites
+from .truebody import JOINT_CENTRES, SEGMENTS, TrueBody, build_body, sole_points
 
 __all__ = ["Simulation", "simulate"]
 
@@ -45,7 +46,8 @@ class Simulation:
     Analog-rate arrays have ``n_analog`` rows (sample j at t = j / analog rate); point-rate arrays
     ``n_frames`` rows (frame i at t = i / point rate = analog sample i x ratio).
 
-    * markers (n_frames, 36, 3): as measured (noise, soft tissue, NaN gaps); markers_clean: on
+    * markers (n_frames, M, 3), one per ``marker_labels`` (the protocol's; 36 for Plug-in Gait):
+      as measured (noise, soft tissue, NaN gaps); markers_clean: on
       the bone, no noise or gaps. joint_centres (n_frames, J, 3), segment_com (n_frames, S, 3),
       segment_rotation (n_frames, S, 3, 3): the truth.
     * com, com_velocity, com_acceleration (n_analog, 3): m, m/s, m/s²; angular_momentum about
@@ -160,13 +162,19 @@ def simulate(config: SimulationConfig | None = None) -> Simulation:
             f"{cfg.step_width_m:g} m); use a wider step_width_m or n_plates=1"
         )
     frames = truth.rotations[::ratio]
-    markers_clean, joint_centres = bone_markers(body, frames, truth.origins[::ratio])
-    markers = measured_markers(cfg, body, markers_clean, frames, rng_markers, rng_sta, rng_gaps)
+    labels, sites, placed = _protocol(cfg, body, streams[7])
+    markers_clean, joint_centres = bone_markers(
+        body, frames, truth.origins[::ratio], sites, placed
+    )
+    segments = [sites[site][0] for site in placed]
+    markers = measured_markers(
+        cfg, body, markers_clean, frames, rng_markers, rng_sta, rng_gaps, segments
+    )
     diagnostics.update(_diagnostics(cfg, body, design, truth, foot_force, foot_cop, contact, force))
     return Simulation(
         config=cfg,
         body=body,
-        marker_labels=MARKERS,
+        marker_labels=labels,
         markers=markers,
         markers_clean=markers_clean,
         joint_centre_labels=JOINT_CENTRES,
@@ -191,6 +199,16 @@ def simulate(config: SimulationConfig | None = None) -> Simulation:
         processing=dict(body.measurements) if cfg.write_processing else {},
         diagnostics=diagnostics,
     )
+
+
+def _protocol(cfg, body: TrueBody, seed: np.random.SeedSequence):
+    """The labels the protocol writes, the sites they sit at and each marker's site name (the
+    Plug-in Gait default draws nothing: its markers are the body's own)."""
+    markers = protocol_markers(cfg.protocol)
+    sites = dict(body.sites)
+    if cfg.protocol != "plugin-gait":
+        sites.update(protocol_sites(cfg, body, np.random.default_rng(seed)))
+    return tuple(label for label, _ in markers), sites, [site for _, site in markers]
 
 
 def _true_motion(cfg, body, design: Design, n_analog: int) -> tuple[_TrueMotion, float]:
