@@ -154,9 +154,9 @@ _FALLBACK_TEXT = {
     "wand/cluster and the ankle width",
     ("ankle", "midpoint"): "{side} ankle: no shank wand; midpoint of the malleolus markers",
     ("ankle", "foot"): "{side} ankle: no malleolus marker; ankle centre from the heel and "
-    "forefoot markers (comfusion.body.joints.ANKLE_FROM_FOOT)",
+    "forefoot markers (comfusion.body.joints.ANKLE_IN_FOOT)",
     ("foot", "toe"): "{side} foot: no heel marker; foot axis from the ankle centre to the "
-    "forefoot marker turned up by comfusion.body.joints.FOOT_PITCH_DEG",
+    "forefoot marker turned up by the foot geometry of comfusion.body.joints.ANKLE_IN_FOOT",
     ("elbow", "chord"): "{side} elbow: no medial epicondyle marker; Plug-in Gait chord rule",
     ("elbow", "midpoint"): "{side} elbow: midpoint of the epicondyle markers",
     ("wrist", "marker"): "{side} wrist: one wrist marker; the wrist centre is taken at it",
@@ -178,8 +178,10 @@ class Plan:
     ``model`` is the model used; ``rules`` maps ``"knee"``, ``"ankle"``, ``"foot"``,
     ``"elbow"``, ``"wrist"``, ``"hand"`` prefixed by the side (``"Lknee"``) and ``"hat"`` to the
     rule chosen; ``landmarks`` maps every landmark the plan needs to the label specifications
-    that serve it (one, or several for a centroid); ``fallbacks`` has one line per rule or model
-    that is not the set's first choice; ``recognised`` counts the trial's labels the set knows.
+    that serve it (one, or several for a centroid); ``checks`` the other landmarks the trial
+    serves (no rule needs them; the sanity rules use them); ``fallbacks`` has one line per rule
+    or model that is not the set's first choice; ``recognised`` counts the trial's labels the set
+    knows.
     """
 
     markerset: MarkerSet
@@ -188,6 +190,7 @@ class Plan:
     landmarks: Mapping[str, tuple[str, ...]]
     fallbacks: tuple[str, ...]
     recognised: int
+    checks: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
     def rule(self, joint: str, side: str = "") -> str | None:
         """The rule of ``joint`` on ``side`` ("L", "R"; "" for the HAT); None when unused."""
@@ -280,6 +283,7 @@ class MarkerSet:
                 continue
             needed = _needs(model, rules)
             chosen = {landmark: served[landmark] for landmark in needed}
+            others = {k: v for k, v in served.items() if k not in chosen}
             return Plan(
                 markerset=self,
                 model=model,
@@ -287,6 +291,7 @@ class MarkerSet:
                 landmarks=MappingProxyType(chosen),
                 fallbacks=tuple(fallbacks),
                 recognised=self._recognised(index, served),
+                checks=MappingProxyType(others),
             )
         return Coverage(self.name, False, tuple(self._meaning(m, index) for m in shortest or ()))
 

@@ -141,7 +141,8 @@ def compute_kinematic_com(
             f"marker set {ms.name!r} needs markers this trial lacks: {'; '.join(plan.missing)}"
         ).with_path(trial.path)
 
-    sources = _resolve_markers(trial, plan, seen)
+    gap_fraction = np.isnan(trial.points[:, :, 0]).mean(axis=0)
+    sources = _resolve(LabelIndex(trial.labels, seen), plan.landmarks, gap_fraction)
     filled, gaps = _filled_markers(trial, sources, max_gap_frames)
     landmarks = {
         landmark: np.mean([filled[i] for i in indices], axis=0)
@@ -160,8 +161,13 @@ def compute_kinematic_com(
     every_marker = ~np.any([missing_rows(positions) for positions in filled.values()], axis=0)
     valid = every_marker & np.isfinite(com).all(axis=1)
     com[~valid] = np.nan
+    index = LabelIndex(trial.labels, seen)
+    extra = {  # landmarks no rule needs: only the sanity rules look at them
+        landmark: np.mean([trial.points[:, i] for i in indices], axis=0)
+        for landmark, indices in _resolve(index, plan.checks, gap_fraction).items()
+    }
     sanity = check_kinematics(
-        points,
+        {**extra, **points},
         geometry,
         per_segment,
         com,
@@ -333,14 +339,20 @@ def _resolve_markers(
 ) -> dict[str, tuple[int, ...]]:
     """Trial point indices of every landmark of the plan (several = centroid); among markers
     that carry the same label, the seen one with the fewest gaps."""
-    index = LabelIndex(trial.labels, seen)
     gaps = np.isnan(trial.points[:, :, 0]).mean(axis=0)
+    return _resolve(LabelIndex(trial.labels, seen), plan.landmarks, gaps)
+
+
+def _resolve(
+    index: LabelIndex, landmarks: Mapping[str, tuple[str, ...]], gaps: np.ndarray
+) -> dict[str, tuple[int, ...]]:
+    """Point indices of each landmark's label specifications (the seen one with fewest gaps)."""
     return {
         landmark: tuple(
             min(index.candidates(spec, only_seen=True), key=lambda i: gaps[i])
             for spec in alternative
         )
-        for landmark, alternative in plan.landmarks.items()
+        for landmark, alternative in landmarks.items()
     }
 
 

@@ -21,10 +21,12 @@ is passed on as a result. Per rule:
    much), else a DataWarning (a foot marker on the midfoot shortens a 1 % segment: < 1 mm on the
    CoM); outside ``SEGMENT_RATIO["warn"]`` a DataWarning only (unusual but possible proportions:
    children, amputees; the result is usable).
-4. **Stable lengths.** A segment between two joint centres keeps its length: frames where it
-   differs from its median by more than :data:`LENGTH_TOLERANCE` (a relative fraction) become
-   NaN with a DataWarning (a marker swapped or mislabelled there); on more than
-   :data:`UNSTABLE_FRACTION` of the frames it is an error (wrong labels throughout).
+4. **Stable lengths.** A segment between two joint centres keeps its length, and two markers
+   of one segment (the ASIS pair, C7-CLAV, the wand and the epicondyle...) keep their distance:
+   frames where it differs from its median by more than :data:`LENGTH_TOLERANCE` /
+   :data:`PAIR_TOLERANCE` (relative) become NaN with a DataWarning (a marker swapped or jumping
+   there); on more than :data:`UNSTABLE_FRACTION` of the frames it is an error (wrong labels
+   throughout).
 5. **The CoM inside the markers.** The whole-body CoM lies inside the bounding box of the
    markers used, enlarged by :data:`COM_BOX_MARGIN_M`; frames outside become NaN (warning), all
    frames outside is an error.
@@ -54,6 +56,7 @@ __all__ = [
     "COM_BOX_MARGIN_M",
     "JOINT_REACH_M",
     "LENGTH_TOLERANCE",
+    "PAIR_TOLERANCE",
     "SEGMENT_EFFECT_M",
     "SEGMENT_RATIO",
     "UNSTABLE_FRACTION",
@@ -110,9 +113,38 @@ _LENGTH_ENDS = {
     "leg": ("KJC", "AJC"),
     "arm": ("SJC", "EJC"),
     "forearm": ("EJC", "WJC"),
+    "hand": ("WJC", "HND"),
     "foot": ("AJC", "TOE"),
     "torso": ("CJC", "LJC"),
+    "head_neck": ("CJC", "HV"),
+    "hat": ("LJC", "HAT_TOP"),  # the marker-based HAT axes (shoulders, thorax)
 }
+_AXIAL_ENDS = ("LJC", "CJC", "HV", "HAT_TOP")
+# Marker pairs on one (nearly) rigid segment: their distance keeps within PAIR_TOLERANCE of its
+# median, or one of the two markers is off on that frame ("*": each side).
+_PAIRS = (
+    ("LASI", "RASI"),
+    ("LASI", "SACR"),
+    ("RASI", "SACR"),
+    ("LFHD", "RBHD"),
+    ("RFHD", "LBHD"),
+    ("C7", "CLAV"),
+    ("CLAV", "STRN"),
+    ("C7", "T10"),
+    ("LSHO", "RSHO"),
+    ("C7", "*SHO"),
+    ("SACR", "*SHO"),
+    ("*THI", "*KNE"),
+    ("*KNE", "*ANK"),
+    ("*TIB", "*ANK"),
+    ("*HEE", "*TOE"),
+    ("*SHO", "*ELB"),
+    ("*ELB", "*WRA"),
+    ("*ELB", "*WRB"),
+    ("*ELB", "*WRI"),
+)
+#: Relative change of a same-segment marker distance from its median that marks a frame.
+PAIR_TOLERANCE = 0.25
 _SCALE_SEGMENTS = ("thigh", "leg", "arm", "forearm")
 #: Segment length over (body scale x the table's mean length): plausible and possible ranges.
 SEGMENT_RATIO: Mapping[str, tuple[float, float]] = MappingProxyType(
@@ -125,7 +157,17 @@ SEGMENT_EFFECT_M = 0.01
 BODY_SCALE = (0.40, 1.60)
 #: Relative change of a segment's length from its median that marks a frame as wrong.
 LENGTH_TOLERANCE: Mapping[str, float] = MappingProxyType(
-    {"thigh": 0.15, "leg": 0.15, "arm": 0.20, "forearm": 0.20, "foot": 0.25, "torso": 0.20}
+    {
+        "thigh": 0.15,
+        "leg": 0.15,
+        "arm": 0.20,
+        "forearm": 0.20,
+        "hand": 0.30,
+        "foot": 0.25,
+        "torso": 0.20,
+        "head_neck": 0.20,
+        "hat": 0.20,
+    }
 )
 #: Fraction of the frames beyond which a rule's violations are an error rather than NaN frames.
 UNSTABLE_FRACTION = 0.25
@@ -210,6 +252,7 @@ def check_kinematics(
         warnings.simplefilter("ignore", RuntimeWarning)
         valid = np.isfinite(com).all(axis=1)
         _check_joint_reach(check, points, valid)
+        _check_marker_pairs(check, points, valid)
         masses = dict(zip(geometry, np.asarray(mass_fractions, dtype=float), strict=True))
         _check_proportions(check, points, geometry, table, masses, valid)
         _check_segment_coms(check, points, geometry, segment_com, valid)
@@ -233,6 +276,26 @@ def _check_joint_reach(check: _Checker, points, valid: np.ndarray) -> None:
                 valid,
                 f"joint centre {key} lies too far from its markers",
                 f"{np.nanmax(distance):.2f} m (at most {reach:.2f} m)",
+            )
+
+
+def _check_marker_pairs(check: _Checker, points, valid: np.ndarray) -> None:
+    """Rule 4, on the markers: same-segment marker distances stable within PAIR_TOLERANCE."""
+    for a, b in _PAIRS:
+        for side in ("L", "R") if "*" in a + b else ("",):
+            first, second = a.replace("*", side), b.replace("*", side)
+            if first not in points or second not in points:
+                continue
+            distance = norm(points[first] - points[second])
+            median = np.nanmedian(np.where(valid, distance, np.nan))
+            change = np.abs(distance - median) / median
+            check.flag(
+                change > PAIR_TOLERANCE,
+                valid,
+                f"markers {first} and {second} change their distance",
+                f"{np.nanmin(distance):.3f}-{np.nanmax(distance):.3f} m about its median "
+                f"{median:.3f} m (more than {100 * PAIR_TOLERANCE:.0f} %): a marker jumps or is "
+                "swapped",
             )
 
 
@@ -281,12 +344,17 @@ def _check_proportions(
                 f"segment {name} is {numbers} for this body ({relative:.2f} x): unusual "
                 "proportions; check its markers"
             )
+    points = dict(points)
+    if "LSHO" in points and "RSHO" in points:
+        points["HAT_TOP"] = 0.5 * (points["LSHO"] + points["RSHO"])
+    elif "C7" in points and "CLAV" in points:
+        points["HAT_TOP"] = 0.5 * (points["C7"] + points["CLAV"])
     for name, g in geometry.items():
-        base = name.rsplit("_", 1)[0]
-        if base not in _LENGTH_ENDS:
+        base = name[:-2] if name[-2:] in ("_l", "_r") else name
+        if base not in _LENGTH_ENDS or (base == "hat" and g.row != "hat"):
             continue
         side = {"_l": "L", "_r": "R"}.get(name[-2:], "")
-        a, b = (e if e in ("LJC", "CJC") else side + e for e in _LENGTH_ENDS[base])
+        a, b = (e if e in _AXIAL_ENDS else side + e for e in _LENGTH_ENDS[base])
         if a not in points or b not in points:
             continue
         length = norm(points[a] - points[b])
