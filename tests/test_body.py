@@ -935,8 +935,7 @@ def test_other_real_trials_are_served_or_refused_clearly():
         real("pyorerun_running_0002.c3d"), markerset="example-qualisys-running"
     )
     assert running.valid.all() and any("LegLength not in the file" in n for n in running.notes)
-    with pytest.warns(DataWarning, match="segment foot_l is 0.049 m"):  # LTOE on the midfoot
-        qtm = compute_kinematic_com(real("qtm_cgm2_gait_type5_raw.c3d"))
+    qtm = compute_kinematic_com(real("qtm_cgm2_gait_type5_raw.c3d"))  # LTOE on the midfoot
     assert qtm.markerset == "cgm2" and qtm.valid.all()
     pig = compute_kinematic_com(real("qtm_cgm2_gait_type5_raw.c3d"), markerset="plugin-gait-fullbody")
     np.testing.assert_array_equal(qtm.com, pig.com)  # same landmarks, same rules here

@@ -20,13 +20,19 @@ is passed on as a result. Per rule:
    mass fraction exceeds :data:`SEGMENT_EFFECT_M` (it could move the whole-body CoM by that
    much), else a DataWarning (a foot marker on the midfoot shortens a 1 % segment: < 1 mm on the
    CoM); outside ``SEGMENT_RATIO["warn"]`` a DataWarning only (unusual but possible proportions:
-   children, amputees; the result is usable).
+   children, amputees; the result is usable), and only when the effect exceeds half
+   :data:`SEGMENT_EFFECT_M` (a light segment's approximated endpoints, e.g. de Leva's
+   extrapolated toe tip, are not worth a warning).
 4. **Stable lengths.** A segment between two joint centres keeps its length, and two markers
    of one segment (the ASIS pair, C7-CLAV, the wand and the epicondyle...) keep their distance:
    frames where it differs from its median by more than :data:`LENGTH_TOLERANCE` /
    :data:`PAIR_TOLERANCE` (relative) become NaN with a DataWarning (a marker swapped or jumping
    there); on more than :data:`UNSTABLE_FRACTION` of the frames it is an error (wrong labels
    throughout).
+6. **Left is left.** The lateral knee and thigh markers of each side lie on that side of the
+   pelvis's sagittal plane (mid-ASIS, normal LASI -> RASI): swapped left/right labels, or swapped
+   ASIS markers (which turn the pelvis frame upside down), put them on the other side. Same
+   NaN-frames / error policy as rule 1.
 5. **The CoM inside the markers.** The whole-body CoM lies inside the bounding box of the
    markers used, enlarged by :data:`COM_BOX_MARGIN_M`; frames outside become NaN (warning), all
    frames outside is an error.
@@ -148,11 +154,13 @@ PAIR_TOLERANCE = 0.25
 _SCALE_SEGMENTS = ("thigh", "leg", "arm", "forearm")
 #: Segment length over (body scale x the table's mean length): plausible and possible ranges.
 SEGMENT_RATIO: Mapping[str, tuple[float, float]] = MappingProxyType(
-    {"warn": (0.67, 1.5), "error": (0.45, 2.2)}
+    {"warn": (0.75, 1.33), "error": (0.55, 1.8)}
 )
 #: An implausible segment length is an error when (length difference x mass fraction) exceeds
 #: this, m: the whole-body CoM could be that far off.
 SEGMENT_EFFECT_M = 0.01
+# Lateral markers that never cross the body's midline in gait (rule 6).
+_SIDE_MARKERS = ("KNE", "THI")
 #: Median limb length over the table's mean: a child of 1 m to a tall adult, with margin.
 BODY_SCALE = (0.40, 1.60)
 #: Relative change of a segment's length from its median that marks a frame as wrong.
@@ -251,10 +259,11 @@ def check_kinematics(
     with warnings.catch_warnings(), np.errstate(invalid="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)
         valid = np.isfinite(com).all(axis=1)
-        _check_joint_reach(check, points, valid)
-        _check_marker_pairs(check, points, valid)
         masses = dict(zip(geometry, np.asarray(mass_fractions, dtype=float), strict=True))
         _check_proportions(check, points, geometry, table, masses, valid)
+        _check_joint_reach(check, points, valid)
+        _check_marker_pairs(check, points, valid)
+        _check_sides(check, points, valid)
         _check_segment_coms(check, points, geometry, segment_com, valid)
         _check_com_box(check, points, com, valid)
     return check.report
@@ -276,6 +285,26 @@ def _check_joint_reach(check: _Checker, points, valid: np.ndarray) -> None:
                 valid,
                 f"joint centre {key} lies too far from its markers",
                 f"{np.nanmax(distance):.2f} m (at most {reach:.2f} m)",
+            )
+
+
+def _check_sides(check: _Checker, points, valid: np.ndarray) -> None:
+    """Rule 6: each side's lateral knee and thigh markers on its side of the pelvis."""
+    if not all(k in points for k in ("LASI", "RASI")):
+        return
+    centre = 0.5 * (points["LASI"] + points["RASI"])
+    rightward = points["RASI"] - points["LASI"]
+    rightward = rightward / norm(rightward)[:, None]
+    for side, sign in (("L", -1.0), ("R", 1.0)):
+        for name in _SIDE_MARKERS:
+            if side + name not in points:
+                continue
+            outward = sign * np.einsum("ij,ij->i", points[side + name] - centre, rightward)
+            check.flag(
+                outward < 0,
+                valid,
+                f"marker {side}{name} lies on the other side of the pelvis",
+                "left/right or ASIS labels swapped",
             )
 
 
@@ -339,7 +368,7 @@ def _check_proportions(
                 "wrong markers or a wrong subject measurement"
             ).with_path(check.path)
         low, high = SEGMENT_RATIO["warn"]
-        if not low <= relative <= high:
+        if not low <= relative <= high and effect > SEGMENT_EFFECT_M / 2:
             check.report.warnings.append(
                 f"segment {name} is {numbers} for this body ({relative:.2f} x): unusual "
                 "proportions; check its markers"
