@@ -631,10 +631,14 @@ def test_rigid_motion_with_the_hat_models(q, shift, table):
     moved = replace(trial, points=trial.points @ turn.T + shift)
     shoulders = load_markerset("plugin-gait-lowerbody")  # the shoulder markers are there
     upright = replace(
-        shoulders, name="lower-upright", rules=MappingProxyType({**shoulders.rules, "hat": ("pelvis",)})
+        shoulders,
+        name="lower-upright",
+        rules=MappingProxyType({**shoulders.rules, "hat": ("pelvis",)}),
     )
     thorax = replace(
-        shoulders, name="lower-thorax", rules=MappingProxyType({**shoulders.rules, "hat": ("thorax",)})
+        shoulders,
+        name="lower-thorax",
+        rules=MappingProxyType({**shoulders.rules, "hat": ("thorax",)}),
     )
     up = trial.points[0, PIG_LABELS.index("C7")] - trial.points[0, PIG_LABELS.index("LANK")]
     for markerset, vertical in ((upright, up), (shoulders, None), (thorax, None)):
@@ -785,7 +789,10 @@ def test_absent_and_never_seen_markers_raise_naming_all_of_them():
     message = str(caught.value)
     assert message.startswith("synthetic.c3d: marker set 'plugin-gait-fullbody' needs markers")
     assert "left lateral thigh wand or thigh-cluster marker (orientation only) (LTHI)" in message
-    assert "right lateral thigh wand or thigh-cluster marker (orientation only) (RTHI): no valid" in message
+    assert (
+        "right lateral thigh wand or thigh-cluster marker (orientation only) (RTHI): no valid"
+        in message
+    )
     assert "sacrum, midway between the posterior superior iliac spines (SACR|LPSI+RPSI)" in message
 
 
@@ -937,7 +944,9 @@ def test_other_real_trials_are_served_or_refused_clearly():
     assert running.valid.all() and any("LegLength not in the file" in n for n in running.notes)
     qtm = compute_kinematic_com(real("qtm_cgm2_gait_type5_raw.c3d"))  # LTOE on the midfoot
     assert qtm.markerset == "cgm2" and qtm.valid.all()
-    pig = compute_kinematic_com(real("qtm_cgm2_gait_type5_raw.c3d"), markerset="plugin-gait-fullbody")
+    pig = compute_kinematic_com(
+        real("qtm_cgm2_gait_type5_raw.c3d"), markerset="plugin-gait-fullbody"
+    )
     np.testing.assert_array_equal(qtm.com, pig.com)  # same landmarks, same rules here
     opensim = compute_kinematic_com(real("opensim_walking2.c3d"))
     assert opensim.markerset == "anatomical-landmarks" and opensim.model == "lower+hat"
@@ -988,7 +997,9 @@ def test_helen_hayes_midpoint_rule_and_swapped_duplicate_labels():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DataWarning)
         again = compute_kinematic_com(swapped)
-    messages = sorted(str(w.message).split(" were")[0] for w in caught if "swapped" in str(w.message))
+    messages = sorted(
+        str(w.message).split(" were")[0] for w in caught if "swapped" in str(w.message)
+    )
     assert messages == ["LANK and LANM", "LKNE and LKNM", "RANK and RANM", "RKNE and RKNM"]
     assert sum("ONE segment (HAT" in str(w.message) for w in caught) == 1  # said once
     np.testing.assert_allclose(again.com, result.com, atol=1e-12)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REPO, shared_file
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -29,13 +30,12 @@ from comfusion.body import (
 )
 from comfusion.body.markersets import BUILTIN_MARKERSETS
 from comfusion.errors import ComfusionError, DataWarning
-from comfusion.io import SubjectInfo, Trial, read_trial
+from comfusion.io import Trial, read_trial
 from comfusion.io.subject import decide_measurement_units
 from comfusion.io.units import LENGTH_UNITS
 from comfusion.options import Options
 from comfusion.results.provenance import provenance
 from comfusion.sim import SimulationConfig, simulate, write_simulation
-from conftest import REPO, shared_file
 
 MARKERSETS = REPO / "anthropometry" / "markersets"
 # The built-in set each simulated protocol must be read with.
@@ -140,9 +140,9 @@ def test_helen_hayes_as_evart_writes_it_falls_back_to_the_chord_rules():
     per side in the fallbacks (its analog layout is another matter, see the reader)."""
     import ezc3d
 
-    labels = ezc3d.c3d(str(shared_file("c3dorg_evart_badfp.c3d")))["parameters"]["POINT"][
-        "LABELS"
-    ]["value"]
+    labels = ezc3d.c3d(str(shared_file("c3dorg_evart_badfp.c3d")))["parameters"]["POINT"]["LABELS"][
+        "value"
+    ]
     assert detect_markerset(labels).name == "helen-hayes"
     plan = load_markerset("helen-hayes").plan(labels)
     assert plan.rule("knee", "L") == plan.rule("ankle", "R") == "chord"
@@ -312,7 +312,9 @@ def test_hip_default_is_the_marker_sets_and_is_recorded(tmp_path):
     assert chosen.options.hip == "davis"
     assert any("Davis et al. 1991" in note for note in chosen.notes)
     asked = quiet(
-        comfusion.estimate, trial, Options(method="kinematic", markerset=str(path), hip="harrington")
+        comfusion.estimate,
+        trial,
+        Options(method="kinematic", markerset=str(path), hip="harrington"),
     )
     assert asked.options.hip == "harrington"
 
@@ -345,7 +347,7 @@ def metres_copy(source: Path, target: Path, *, processing_scale: float = 1.0) ->
 
 
 def test_a_simulated_trial_in_metres_gives_the_same_com(tmp_path):
-    trial, sim = simulated("plugin-gait", "treadmill-walk", seed=3)
+    trial, _ = simulated("plugin-gait", "treadmill-walk", seed=3)
     metres = metres_copy(trial.path, tmp_path / "metres.c3d")
     before, after = (quiet(comfusion.estimate, p) for p in (trial.path, metres))
     assert np.nanmax(np.abs(after.com - before.com)) < 1e-4
@@ -378,14 +380,18 @@ def test_inspect_says_how_each_measurement_was_read(tmp_path):
     result = CliRunner().invoke(main, ["inspect", str(metres), "--json"])
     described = json.loads(result.output)
     units = {m["name"]: m for m in described["measurement_units"]}
-    assert units["LLegLength"]["unit"] == "mm" and "marker reference" in units["LLegLength"]["basis"]
+    assert (
+        units["LLegLength"]["unit"] == "mm" and "marker reference" in units["LLegLength"]["basis"]
+    )
     assert described["measurements"]["LLegLength"] == pytest.approx(units["LLegLength"]["value_m"])
     assert described["markerset_detected"] == "plugin-gait-fullbody"
     text = CliRunner().invoke(main, ["inspect", str(metres)]).output
     assert "LLegLength" in text and "unit decided by plausibility" in text
 
 
-@pytest.mark.parametrize(("unit", "written"), [("mm", 940.0), ("cm", 94.0), ("m", 0.94), ("in", 37.0)])
+@pytest.mark.parametrize(
+    ("unit", "written"), [("mm", 940.0), ("cm", 94.0), ("m", 0.94), ("in", 37.0)]
+)
 def test_leg_length_unit_from_the_marker_reference(unit, written):
     reference = {"LLegLength": (0.90, 0.80, 1.35)}
     values, units, basis = decide_measurement_units({"LLegLength": written}, ("mm",), reference)
@@ -416,7 +422,7 @@ def test_a_measurement_no_unit_makes_plausible_is_not_used():
     trial, _ = simulated("plugin-gait")
     subject = trial.subject
     written = {**subject.measurements_written, "LKneeWidth": 5000.0}
-    values, units, _ = decide_measurement_units(written)
+    _, units, _ = decide_measurement_units(written)
     broken = replace(
         subject,
         measurements={k: v for k, v in subject.measurements.items() if k != "LKneeWidth"},
@@ -454,7 +460,7 @@ def test_a_marker_swapped_on_some_frames_leaves_those_frames_nan():
 def test_labels_wrong_throughout_are_refused():
     trial, _ = simulated("plugin-gait")
     swap = {"LKNE": "LTOE", "LTOE": "LKNE"}
-    with pytest.raises(ComfusionError, match="wrong units, labels|labels on the wrong markers"):
+    with pytest.raises(ComfusionError, match=r"wrong units, labels|labels on the wrong markers"):
         quiet(compute_kinematic_com, as_trial(trial, rename=lambda x: swap.get(x, x)))
 
 

@@ -31,7 +31,7 @@ _PREFIX_END = " _-."
 
 
 def normalised_label(label: str) -> str:
-    """``label`` without a ``Subject:`` prefix, separators (spaces, ``_``, ``-``, ``.``) and case."""
+    """``label`` without a ``Subject:`` prefix, separators (space ``_`` ``-`` ``.``) and case."""
     return _SEPARATORS.sub("", label.rsplit(":", 1)[-1]).casefold()
 
 

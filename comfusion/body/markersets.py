@@ -276,7 +276,9 @@ class MarkerSet:
         for rank, model in enumerate(self.models):
             rules, fallbacks, missing = self._choose_rules(model, served)
             if rank and not missing:
-                fallbacks.insert(0, f"model {model}: the set's {self.models[0]} model is not served")
+                fallbacks.insert(
+                    0, f"model {model}: the set's {self.models[0]} model is not served"
+                )
             if missing:
                 if shortest is None or len(missing) < len(shortest):
                     shortest = missing
@@ -564,9 +566,7 @@ def _packaged(name: str) -> MarkerSet:
     return markerset
 
 
-def markerset_coverage(
-    labels: Iterable[str], seen: Sequence[bool] | None = None
-) -> list[Coverage]:
+def markerset_coverage(labels: Iterable[str], seen: Sequence[bool] | None = None) -> list[Coverage]:
     """How far ``labels`` (e.g. ``trial.labels``; ``seen``: which have a valid sample) serve each
     built-in set, in BUILTIN order: complete or not, what is missing, the model and fallbacks."""
     labels = tuple(labels)

@@ -152,8 +152,6 @@ def measurement_units(
     return measurements, decisions
 
 
-
-
 @dataclass
 class SubjectDimensions:
     """The subject measurements the rules use (m; rotations in rad) and how each was obtained.
@@ -240,6 +238,7 @@ def _leg_lengths(
 
 def _width_keys(plan: Plan) -> list[str]:
     """The width measurements the plan's rules use."""
+
     def any_side(joint: str, *rules: str) -> bool:
         return any(plan.rule(joint, s) in rules for s in "LR")
 
@@ -321,5 +320,3 @@ def _asis_trochanter_distances(
             )
         values[side + key] = value
     return values
-
-

@@ -219,7 +219,9 @@ def trial_measurements(
     the units are then decided from the file alone). What ``inspect`` reports."""
     seen = ~np.all(np.isnan(trial.points[:, :, 0]), axis=0)
     try:
-        ms = detect_markerset(trial.labels, seen) if markerset is None else load_markerset(markerset)
+        ms = (
+            detect_markerset(trial.labels, seen) if markerset is None else load_markerset(markerset)
+        )
     except ComfusionError:
         measurements, decisions = measurement_units(trial.subject)
         return measurements, decisions, None
@@ -334,9 +336,7 @@ def _gap_notes(
     return notes
 
 
-def _resolve_markers(
-    trial: Trial, plan: Plan, seen: np.ndarray
-) -> dict[str, tuple[int, ...]]:
+def _resolve_markers(trial: Trial, plan: Plan, seen: np.ndarray) -> dict[str, tuple[int, ...]]:
     """Trial point indices of every landmark of the plan (several = centroid); among markers
     that carry the same label, the seen one with the fewest gaps."""
     gaps = np.isnan(trial.points[:, :, 0]).mean(axis=0)
@@ -367,8 +367,7 @@ def _model_notes(tab: AnthropometricTable, plan: Plan, sex: str) -> list[str]:
     if plan.model == "full":
         notes.append(
             f"cervical joint centre: Dumas et al. 2007 regression from C7 and CLAV ({sex}); "
-            "shoulder, elbow, wrist and hand centres: Plug-in Gait rules"
-            + _arm_rules(plan)
+            "shoulder, elbow, wrist and hand centres: Plug-in Gait rules" + _arm_rules(plan)
         )
         if tab.name == "dumas":
             notes.append(

@@ -174,9 +174,7 @@ def _decide(
             f"({', '.join(candidates)}): not used"
         )
     side = key[0] if key[:1] in "LR" and family != key else ""
-    leg = decided.get(f"{side}LegLength") or next(
-        (decided[k] for k in legs if k in decided), None
-    )
+    leg = decided.get(f"{side}LegLength") or next((decided[k] for k in legs if k in decided), None)
     if leg is not None and family not in ("LegLength", "MarkerDiameter"):
         fits = [
             u

@@ -5,8 +5,8 @@ al. 2007 whole body) whose TRUE inertial parameters differ from the table, a mot
 centre of mass (CoM) and angular momentum about it are known at every analog sample, the contact
 wrench of the Newton-Euler equations (Carpentier et al. 2015, eq. 3-6), that wrench distributed
 over the feet and the force plates under them, and the markers of a lab's protocol (Plug-in Gait by
-default; ``SimulationConfig.protocol``) with noise, soft-tissue artefact and gaps. ``write_simulation(sim, out)`` writes ``OUT.c3d``, ``OUT.truth.csv`` and
-``OUT.truth.json``.
+default; ``SimulationConfig.protocol``) with noise, soft-tissue artefact and gaps.
+``write_simulation(sim, out)`` writes ``OUT.c3d``, ``OUT.truth.csv`` and ``OUT.truth.json``.
 
 Frames and units. Everything is SI in the lab frame: x forward (the direction of progression), y
 to the left, z up, the floor (belt, walkway and plate surfaces) at z = 0, gravity (0, 0, -g)

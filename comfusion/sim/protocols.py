@@ -53,9 +53,7 @@ def _sided(pairs: list[tuple[str, str]]) -> list[tuple[str, str]]:
     out = []
     for s, word in (("l", "left"), ("r", "right")):
         for label, site in pairs:
-            out.append(
-                (label.format(s=s, S=s.upper(), side=word), site.format(s=s, S=s.upper()))
-            )
+            out.append((label.format(s=s, S=s.upper(), side=word), site.format(s=s, S=s.upper())))
     return out
 
 

@@ -32,8 +32,8 @@ from .markers import bone_markers, measured_markers
 from .motion import Design
 from .plates import SimulatedPlate, distribute, make_plates, plate_layout
 from .pose import pose
-from .signals import PAD
 from .protocols import protocol_markers, protocol_sites
+from .signals import PAD
 from .truebody import JOINT_CENTRES, SEGMENTS, TrueBody, build_body, sole_points
 
 __all__ = ["Simulation", "simulate"]
@@ -163,9 +163,7 @@ def simulate(config: SimulationConfig | None = None) -> Simulation:
         )
     frames = truth.rotations[::ratio]
     labels, sites, placed = _protocol(cfg, body, streams[7])
-    markers_clean, joint_centres = bone_markers(
-        body, frames, truth.origins[::ratio], sites, placed
-    )
+    markers_clean, joint_centres = bone_markers(body, frames, truth.origins[::ratio], sites, placed)
     segments = [sites[site][0] for site in placed]
     markers = measured_markers(
         cfg, body, markers_clean, frames, rng_markers, rng_sta, rng_gaps, segments
