@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from comfusion._shared.constants import GRAVITY
-from comfusion.sim import SEGMENTS, SimulationConfig
+from comfusion.errors import ComfusionError
+from comfusion.sim import MARKERS, SEGMENTS, SimulationConfig
 from comfusion.sim.calibration import calibrated_design, scenario_design
 from comfusion.sim.dynamics import contact_wrench, segment_dynamics
 from comfusion.sim.feet import foot_rotation
@@ -27,6 +28,7 @@ from comfusion.sim.markers import bone_markers, measured_markers
 from comfusion.sim.motion import gait_angles
 from comfusion.sim.plates import make_plates, plate_layout
 from comfusion.sim.pose import pose
+from comfusion.sim.protocols import PROTOCOLS, protocol_markers, protocol_sites
 from comfusion.sim.running import running_design
 from comfusion.sim.signals import (
     PAD,
@@ -308,3 +310,40 @@ def test_markers_on_the_bone_and_as_measured():
     assert np.array_equal(measured_markers(quiet, body, clean, posed["R"], *rngs), clean)
     noisy = measured_markers(cfg, body, clean, posed["R"], *rngs)
     assert np.isnan(noisy).any() and not np.isnan(clean).any()
+
+
+# protocols -----------------------------------------------------------------------------------
+
+
+def test_protocol_sites_sit_where_their_anatomy_says():
+    cfg, body = _body(scenario="standing", landmark_sd_m=0.0)
+    sites = protocol_sites(cfg, body, np.random.default_rng(0))
+    r = cfg.marker_diameter_m / 2
+    for side in "lr":
+        s = side.upper()
+        kjc = body.sites[f"KJC_{side}"][1]
+        lateral, medial = body.sites[f"{s}KNE"][1], sites[f"{s}KNM"][1]
+        np.testing.assert_allclose((lateral + medial) / 2, kjc, atol=1e-12)  # epicondyles
+        measured = body.measurements[f"{s}KneeWidth"] + 2 * r  # with the caliper's error
+        assert np.linalg.norm(lateral - medial) == pytest.approx(measured, abs=0.005)
+        ajc = body.sites[f"AJC_{side}"][1]
+        np.testing.assert_allclose((body.sites[f"{s}ANK"][1] + sites[f"{s}ANM"][1]) / 2, ajc)
+        heads = (sites[f"{s}MT1"][1] + sites[f"{s}MT5"][1]) / 2
+        np.testing.assert_allclose(heads, body.sites[f"MIDMH15_{side}"][1], atol=1e-12)
+        hand = (sites[f"{s}MH2"][1] + sites[f"{s}MH5"][1]) / 2
+        np.testing.assert_allclose(hand, body.sites[f"MIDMH25_{side}"][1], atol=1e-12)
+        # The medial markers lie on the medial side (the SCS's Z points right on both sides).
+        assert side_sign(side) * (lateral - medial)[2] > 0
+    c7, t10 = body.sites["C7"][1], body.sites["T10"][1]
+    assert np.linalg.norm(sites["T8"][1] - c7) < np.linalg.norm(t10 - c7)
+
+
+def test_protocol_markers_and_their_labels():
+    assert protocol_markers("plugin-gait") == tuple((m, m) for m in MARKERS)
+    for name in PROTOCOLS:
+        labels = [label for label, _ in protocol_markers(name)]
+        duplicates = {x for x in labels if labels.count(x) > 1}
+        # Only Motion Analysis repeats a label: the medial knee and ankle markers.
+        assert duplicates == ({"LKNE", "RKNE", "LANK", "RANK"} if name == "helen-hayes" else set())
+    with pytest.raises(ComfusionError, match="unknown protocol 'vicon'"):
+        SimulationConfig(protocol="vicon").resolved()

@@ -176,10 +176,15 @@ def protocol_sites(
         arm, forearm, hand = (f"{seg}_{side}" for seg in ("arm", "forearm", "hand"))
         kjc, ajc = body.sites[f"KJC_{side}"][1], body.sites[f"AJC_{side}"][1]
         ejc, wjc = body.sites[f"EJC_{side}"][1], body.sites[f"WJC_{side}"][1]
-        # Medial epicondyles and malleoli: opposite the lateral markers across the joint axis.
-        sites[f"{s}KNM"] = (thigh, kjc - zs * (m[f"{s}KneeWidth"] / 2 + r) * _Z)
-        sites[f"{s}ANM"] = (leg, ajc - zs * (m[f"{s}AnkleWidth"] / 2 + r) * _Z)
-        sites[f"{s}ELM"] = (arm, ejc - zs * (m[f"{s}ElbowWidth"] / 2 + r) * _Z)
+        # Medial epicondyles and malleoli: the lateral markers mirrored across the joint centre
+        # along the joint axis (the true widths; the written measurements carry caliper error).
+        for name, lateral, centre, segment in (
+            ("KNM", "KNE", kjc, thigh),
+            ("ANM", "ANK", ajc, leg),
+            ("ELM", "ELB", ejc, arm),
+        ):
+            offset = (body.sites[s + lateral][1] - centre) @ _Z
+            sites[s + name] = (segment, centre - offset * _Z)
         # Greater trochanter (lateral, just below the hip centre), fibula head (posterolateral
         # below the knee), tibial tuberosity (anterior below the knee).
         sites[f"{s}GTR"] = (thigh, np.array([0.0, -0.03 * h, zs * 0.05 * h]))
