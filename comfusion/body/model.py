@@ -78,7 +78,7 @@ class KinematicCoM:
     uses; ``notes`` every rule, fallback and approximation used. ``hip`` is the hip rule used
     (the marker set's default unless one was asked for), ``model`` the model the plan chose,
     ``rules`` the rule per joint and side, ``measurement_units`` how each PROCESSING length was
-    read, ``warnings`` the DataWarnings issued (also in ``notes``).
+    read, ``data_warnings`` the DataWarnings issued (their content is also in ``notes``).
     """
 
     com: np.ndarray
@@ -98,7 +98,7 @@ class KinematicCoM:
     model: str = "full"
     rules: Mapping[str, str] = field(default_factory=dict)
     measurement_units: tuple[MeasurementUnit, ...] = ()
-    warnings: tuple[str, ...] = ()
+    data_warnings: tuple[str, ...] = ()
 
 
 def compute_kinematic_com(
@@ -207,7 +207,7 @@ def compute_kinematic_com(
         model=plan.model,
         rules=plan.rules,
         measurement_units=tuple(decisions),
-        warnings=tuple(issued),
+        data_warnings=tuple(issued),
     )
 
 
