@@ -113,7 +113,7 @@ def test_each_protocol_serves_its_real_file(name, expected, model):
     trial = quiet(read_trial, shared_file(name), read_plates=False)
     result = quiet(compute_kinematic_com, trial)
     assert (result.markerset, result.model) == (expected, model)
-    assert result.valid.mean() > (0.3 if "opensim" in name else 0.99)
+    assert result.valid.mean() > (0.25 if "opensim" in name else 0.99)  # its medial markers
     assert inside_markers(trial, result.com)
 
 

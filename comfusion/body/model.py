@@ -141,8 +141,9 @@ def compute_kinematic_com(
             f"marker set {ms.name!r} needs markers this trial lacks: {'; '.join(plan.missing)}"
         ).with_path(trial.path)
 
+    index = LabelIndex(trial.labels, seen)
     gap_fraction = np.isnan(trial.points[:, :, 0]).mean(axis=0)
-    sources = _resolve(LabelIndex(trial.labels, seen), plan.landmarks, gap_fraction)
+    sources = _resolve(index, plan.landmarks, gap_fraction)
     filled, gaps = _filled_markers(trial, sources, max_gap_frames)
     landmarks = {
         landmark: np.mean([filled[i] for i in indices], axis=0)
@@ -161,21 +162,15 @@ def compute_kinematic_com(
     every_marker = ~np.any([missing_rows(positions) for positions in filled.values()], axis=0)
     valid = every_marker & np.isfinite(com).all(axis=1)
     com[~valid] = np.nan
-    index = LabelIndex(trial.labels, seen)
-    extra = {  # landmarks no rule needs: only the sanity rules look at them
+    # The landmarks no rule needs are looked at by the sanity rules only.
+    extra = {
         landmark: np.mean([trial.points[:, i] for i in indices], axis=0)
         for landmark, indices in _resolve(index, plan.checks, gap_fraction).items()
     }
     sanity = check_kinematics(
-        {**extra, **points},
-        geometry,
-        per_segment,
-        com,
-        tab,
-        fractions,
-        first_frame=trial.first_frame,
-        path=trial.path,
-    )
+        {**extra, **points}, geometry, per_segment, com, tab, fractions,
+        first_frame=trial.first_frame, path=trial.path,
+    )  # fmt: skip
     valid &= ~sanity.bad
     com[~valid] = np.nan
 
