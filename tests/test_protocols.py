@@ -146,7 +146,8 @@ def test_helen_hayes_as_evart_writes_it_falls_back_to_the_chord_rules():
     assert detect_markerset(labels).name == "helen-hayes"
     plan = load_markerset("helen-hayes").plan(labels)
     assert plan.rule("knee", "L") == plan.rule("ankle", "R") == "chord"
-    assert sum("no medial" in line for line in plan.fallbacks) == 4
+    assert plan.fallbacks[0].startswith("left and right knee: no medial epicondyle marker")
+    assert sum("no medial" in line for line in plan.fallbacks) == 2  # one line per joint
 
 
 # ------------------------------------------------------------------------------------------
@@ -186,7 +187,7 @@ def test_davis_without_malleoli_takes_the_ankle_from_the_foot_markers():
     with pytest.warns(DataWarning):
         result = compute_kinematic_com(as_trial(trial, drop=("r mall", "l mall")))
     assert result.rules["Lankle"] == result.rules["Rankle"] == "foot"
-    assert sum("no malleolus marker" in note for note in result.notes) == 2  # one per side
+    assert sum("no malleolus marker" in note for note in result.notes) == 1  # one line
     assert np.nanmax(np.linalg.norm(result.com - full.com, axis=1)) < 0.005
     centre = np.linalg.norm(result.joint_centres["LAJC"] - full.joint_centres["LAJC"], axis=1)
     assert np.nanmedian(centre) < 0.03  # the ankle centre itself: within a few cm

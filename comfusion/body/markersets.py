@@ -314,7 +314,7 @@ class MarkerSet:
         the landmarks missing for ``model`` (for unserved joints: those the preferred rule
         needs)."""
         rules: dict[str, str] = {}
-        fallbacks: list[str] = []
+        fell_back: dict[tuple[str, str], list[str]] = {}  # (joint, rule) -> sides
         missing: list[str] = []
         fixed = list(_PELVIS)
         if model == "full":
@@ -330,10 +330,14 @@ class MarkerSet:
                 if usable:
                     rules[side + joint] = usable[0]
                     if usable[0] != self.rules[joint][0]:
-                        word = {"L": "left", "R": "right", "": ""}[side]
-                        fallbacks.append(_FALLBACK_TEXT[(joint, usable[0])].format(side=word))
+                        fell_back.setdefault((joint, usable[0]), []).append(side)
                 else:  # name what the set's preferred rule needs
                     missing += options[0][1]
+        # One line per fallback, both sides together ("left and right knee: ...").
+        words = {("L",): "left", ("R",): "right", ("L", "R"): "left and right", ("",): ""}
+        fallbacks = [
+            _FALLBACK_TEXT[key].format(side=words[tuple(sides)]) for key, sides in fell_back.items()
+        ]
         return rules, fallbacks, tuple(dict.fromkeys(missing))
 
     def _recognised(self, index: LabelIndex, served: Mapping[str, tuple[str, ...]]) -> int:

@@ -143,7 +143,8 @@ def measurement_units(
     values, units, basis = decide_measurement_units(written, preferred, references)
     measurements = {k: v for k, v in subject.measurements.items() if k not in written}
     measurements.update(values)
-    if "Height" in subject.measurements:  # read with its own magnitude rule (io.subject)
+    if "Height" in subject.measurements and "Height" not in values:
+        # no unit plausible against the leg length: io.subject's magnitude rule stands
         measurements["Height"] = subject.measurements["Height"]
     decisions = [
         MeasurementUnit(key, written[key], units[key], values.get(key), basis[key])

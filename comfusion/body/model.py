@@ -264,7 +264,7 @@ def _warn(
         else:
             hat = f"{hat}, as marker set {plan.markerset.name} does"
         messages.append(f"{hat}; about 1-3 cm of extra CoM uncertainty")
-    unused = [d.name for d in decisions if not d.unit]
+    unused = [d.name for d in decisions if not d.unit and d.name != "Height"]  # Height: no rule
     if unused:
         messages.append(
             f"subject measurements {', '.join(unused)} are implausible in every unit and not used"

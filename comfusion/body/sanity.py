@@ -29,13 +29,13 @@ is passed on as a result. Per rule:
    :data:`PAIR_TOLERANCE` (relative) become NaN with a DataWarning (a marker swapped or jumping
    there); on more than :data:`UNSTABLE_FRACTION` of the frames it is an error (wrong labels
    throughout).
+5. **The CoM inside the markers.** The whole-body CoM lies inside the bounding box of the
+   markers used, enlarged by :data:`COM_BOX_MARGIN_M`; frames outside become NaN (warning), all
+   frames outside is an error.
 6. **Left is left.** The lateral knee and thigh markers of each side lie on that side of the
    pelvis's sagittal plane (mid-ASIS, normal LASI -> RASI): swapped left/right labels, or swapped
    ASIS markers (which turn the pelvis frame upside down), put them on the other side. Same
    NaN-frames / error policy as rule 1.
-5. **The CoM inside the markers.** The whole-body CoM lies inside the bounding box of the
-   markers used, enlarged by :data:`COM_BOX_MARGIN_M`; frames outside become NaN (warning), all
-   frames outside is an error.
 
 Units and frames: points (n, 3) m, lab frame of the file; lengths m. May import:
 :mod:`.geometry`, :mod:`.segments`, :mod:`.tables` (types), ``comfusion._shared``,
