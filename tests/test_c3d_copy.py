@@ -322,15 +322,13 @@ def test_more_than_255_points_keep_the_com_in_labels(tmp_path):
 def test_events_are_written_and_read_back_by_both_readers(tmp_path):
     walk, _ = simulated("treadmill-walk", 4.0, seed=41)
     first = int(estimate(walk, Options(method="kinematic")).frame[0])
-    rate = 100.0
+    offset = (first - 1) / 100.0  # the events' clock counts from the capture's frame 1
     events = [
-        GaitEvent(1.25, first + 125, "right", "foot_off"),
-        GaitEvent(0.5, first + 50, "left", "foot_strike"),
-        GaitEvent(61.5, first + 6150, "right", "foot_strike"),  # past a minute: (1, 1.5 + t0)
+        GaitEvent(1.25 + offset, first + 125, "right", "foot_off"),
+        GaitEvent(0.5 + offset, first + 50, "left", "foot_strike"),
+        GaitEvent(61.5 + offset, first + 6150, "right", "foot_strike"),  # past a minute
     ]
     _, new, reader, _, _ = _round_trip(walk, tmp_path / "e.com.c3d", Options(), events)
-    rate = float(new["parameters"]["POINT"]["RATE"]["value"][0])
-    offset = (first - 1) / rate
     event = new["parameters"]["EVENT"]
     assert list(event["LABELS"]["value"]) == ["Foot Strike", "Foot Off", "Foot Strike"]
     assert list(event["CONTEXTS"]["value"]) == ["Left", "Right", "Right"]

@@ -142,10 +142,11 @@ def _length_unit(params: dict) -> tuple[str, float]:
     return unit, 1.0 / LENGTH_UNITS[unit]
 
 
-def _event_times(events: Sequence, first_frame: int, rate: float) -> list[tuple[object, float]]:
-    """(event, seconds since the capture's frame 1) in time order; Vicon's and the C3D header's
-    clock (``time_s`` counts from the trial's first frame, ``first_frame`` 1-based)."""
-    timed = [(event, float(event.time_s) + (first_frame - 1) / rate) for event in events]
+def _event_times(events: Sequence) -> list[tuple[object, float]]:
+    """(event, seconds since the capture's frame 1) in time order: ``time_s`` is already on that
+    clock (``comfusion.events.GaitEvent``: frame f at (f - 1) / rate), Vicon's and the C3D
+    header's."""
+    timed = [(event, float(event.time_s)) for event in events]
     for event, _ in timed:
         if event.kind not in C3D_EVENT_LABELS or event.side not in C3D_EVENT_CONTEXTS:
             raise ComfusionError(
@@ -219,7 +220,8 @@ def _check_written(path: Path, c3d) -> None:
 def write_c3d_copy(estimate: Estimate, destination: str | Path, events: Sequence = ()) -> None:
     """A copy of the source trial with the fused and kinematic CoM added as points (labels from
     ``estimate.options.c3d_com_labels``, in the file's POINT:UNITS; missing frames as invalid
-    points), and ``events`` (gait events: ``time_s`` s since the trial's first frame, ``side``
+    points), and ``events`` (gait events: ``time_s`` s on the file's clock, frame f at
+    (f - 1) / rate, ``side``
     "left"/"right", ``kind`` "foot_strike"/"foot_off") replacing the file's own when given.
     Written atomically; readable by ezc3d and the ``c3d`` package."""
     import ezc3d
@@ -255,8 +257,7 @@ def write_c3d_copy(estimate: Estimate, destination: str | Path, events: Sequence
     params["SCALE"]["value"] = np.array([scale])
     timed = None
     if events:
-        first_frame = int(estimate.frame[0]) if estimate.n_frames else 1
-        timed = _event_times(events, first_frame, estimate.point_rate_hz)
+        timed = _event_times(events)
         names = c3d["parameters"].get("SUBJECTS", {}).get("NAMES", {}).get("value", [])
         _set_event_group(c3d, timed, str(names[0]).strip() if len(names) else prefix.rstrip(":"))
     with atomic_path(Path(destination), suffix=".tmp.c3d") as temporary:
