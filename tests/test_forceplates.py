@@ -9,7 +9,7 @@ import ezc3d
 import numpy as np
 import pytest
 from c3d_factory import write_c3d
-from conftest import shared_trials
+from conftest import shared_file, shared_trials
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -319,35 +319,71 @@ def test_combined_cop_on_a_raised_plane():
     np.testing.assert_allclose(cop[0], point, atol=1e-12)
 
 
-@pytest.mark.parametrize("path", shared_trials(), ids=lambda p: p.name)
-def test_real_trials_agree_with_ezc3d(path):
-    """Every real trial: force to 1e-6 relative and CoP to 1 mm (|Fz| > 50 N) against ezc3d,
-    except what the README explains (types ezc3d refuses; the Kistler CoP-corrected moment)."""
+# What the ezc3d cross-check finds on each real trial of ../shared/data: "agree" (force to 1e-6
+# relative, CoP to 1 mm where |Fz| > 50 N, moment to 1e-6 N·m), "agree, type 1" (the same, with
+# ezc3d's type-1 moment the negative of ours, README), "ezc3d refuses type 5" (ours reads it),
+# "no plates: <cause>", or the cause the reader refuses the file for. A file added to the folder
+# fails until its outcome is stated here.
+PLATE_OUTCOMES = {
+    "bzoo_HC030A01_static.c3d": "agree",
+    "bzoo_HC030A05_walk.c3d": "agree",
+    "c3dorg_evart_badfp.c3d": "inconsistent analog layout",
+    "c3dorg_mac_sample_jump2.c3d": "agree",
+    "c3dorg_type4.c3d": "agree",
+    "ezc3dtest_FP_Type1.c3d": "agree, type 1",
+    "ezc3dtest_FP_Type3.c3d": "agree",
+    "ezc3dtest_Kistler.c3d": "data section overlaps the parameter section",
+    "ezc3dtest_Qualisys.c3d": "agree",
+    "ezc3dtest_read_NOTworking2.c3d": "data section overlaps the parameter section",
+    "opensim_walking2.c3d": "agree",
+    "pyorerun_running_0002.c3d": "agree",
+    "qtm_cgm2_gait_type5_raw.c3d": "ezc3d refuses type 5",
+}
+# ezc3d's plate outputs are in POINT:UNITS (its unit_position); metres per unit:
+_EZC3D_UNITS = {"mm": 1e-3, "m": 1.0, "cm": 1e-2}
+
+
+def _real_names() -> list[str]:
+    return sorted(set(PLATE_OUTCOMES) | {p.name for p in shared_trials()})
+
+
+@pytest.mark.parametrize("name", _real_names())
+def test_real_trials_agree_with_ezc3d(name):
+    """Every real trial against ezc3d's plate extraction, or refused for its stated cause
+    (README: types ezc3d refuses, ezc3d's type-1 moment sign, the Kistler CoP-corrected moment)."""
+    path = shared_file(name)
+    assert name in PLATE_OUTCOMES, f"state what the ezc3d cross-check gives on {name}"
+    expected = PLATE_OUTCOMES[name]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        try:
-            trial = read_trial(path)
-        except ComfusionError as error:  # the evart sample: ezc3d misreads its frames (README)
-            assert "inconsistent analog layout" in str(error)
+        if not expected.startswith(("agree", "no plates", "ezc3d refuses")):
+            with pytest.raises(ComfusionError, match=expected):
+                read_trial(path)
             return
-    if not trial.plates:
-        assert trial.plate_error, "a trial without plates says why"
+        trial = read_trial(path)
+    if expected.startswith("no plates"):
+        assert not trial.plates
+        cause = expected.removeprefix("no plates").strip(": ")
+        assert cause in (trial.plate_error or "")
         return
-    try:
-        reference = ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]
-    except RuntimeError as error:
-        assert "Type 5" in str(error)  # ezc3d refuses type 5; ours reads it (README)
+    assert trial.plates, trial.plate_error
+    if expected == "ezc3d refuses type 5":
+        with pytest.raises(RuntimeError, match="Type 5"):
+            ezc3d.c3d(str(path), extract_forceplat_data=True)
         assert all(p.type == 5 for p in trial.plates)
         return
+    reference = ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]
     for plate, ref in zip(trial.plates, reference, strict=True):
         ours = plate_wrench(plate)
+        length = _EZC3D_UNITS[ref["unit_position"]]
         force = ref["force"].T
         assert np.max(np.abs(ours.force - force)) <= 1e-6 * np.max(np.abs(force)) + 1e-9
         loaded = np.abs(ours.force @ ours.normal) > 50
         if loaded.any():
             error = np.linalg.norm(
-                ours.cop[loaded] - ref["center_of_pressure"].T[loaded] / 1000, axis=1
+                ours.cop[loaded] - ref["center_of_pressure"].T[loaded] * length, axis=1
             )
             assert np.max(error) < 1e-3
+        sign = -1.0 if expected == "agree, type 1" else 1.0
         if plate.cop_polynomial is None:
-            np.testing.assert_allclose(ours.moment, ref["moment"].T / 1000, atol=1e-6)
+            np.testing.assert_allclose(ours.moment, sign * ref["moment"].T * length, atol=1e-6)

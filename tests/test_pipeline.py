@@ -158,36 +158,49 @@ def testhandover_weight_is_zero_off_and_smooth_on():
     np.testing.assert_array_equal(w[150:], causal[150:][: len(w[150:])] * 0 + w[150:])
 
 
-REAL = [
-    ("bzoo_HC030A05_walk.c3d", None),
-    ("bzoo_HC030A01_static.c3d", None),
-    ("c3dorg_mac_sample_jump2.c3d", None),
-    ("qtm_cgm2_gait_type5_raw.c3d", None),
-    ("pyorerun_running_0002.c3d", "example-qualisys-running.toml"),
-    ("opensim_walking2.c3d", "example-opensim-walking.toml"),
-]
+# What `run` gives on each real trial of ../shared/data: ("done", marker-set file or None), or
+# ("refused", the cause). A file added to the folder fails until its outcome is stated here.
+RUN_OUTCOMES = {
+    "bzoo_HC030A01_static.c3d": ("done", None),
+    "bzoo_HC030A05_walk.c3d": ("done", None),
+    "c3dorg_evart_badfp.c3d": ("refused", "inconsistent analog layout"),
+    "c3dorg_mac_sample_jump2.c3d": ("done", None),
+    "c3dorg_type4.c3d": ("refused", "marker set"),  # 13 unnamed markers
+    # Davis / BTS, cluster and ISB / IOR labels: no built-in marker set (yet)
+    "ezc3dtest_FP_Type1.c3d": ("refused", "marker set"),
+    "ezc3dtest_FP_Type3.c3d": ("refused", "marker set"),
+    "ezc3dtest_Kistler.c3d": ("refused", "data section overlaps the parameter section"),
+    "ezc3dtest_Qualisys.c3d": ("refused", "marker set"),
+    "ezc3dtest_read_NOTworking2.c3d": ("refused", "data section overlaps the parameter section"),
+    "opensim_walking2.c3d": ("done", "example-opensim-walking.toml"),
+    "pyorerun_running_0002.c3d": ("done", "example-qualisys-running.toml"),
+    "qtm_cgm2_gait_type5_raw.c3d": ("done", None),
+}
 
 
-@pytest.mark.parametrize("name, markerset", REAL, ids=[r[0] for r in REAL])
-def test_real_trials_run_and_stay_within_a_few_cm_of_kin(name, markerset):
+def _real_names() -> list[str]:
+    found = {p.name for p in SHARED_DATA.glob("*.c3d")} if SHARED_DATA.is_dir() else set()
+    return sorted(set(RUN_OUTCOMES) | found)
+
+
+@pytest.mark.parametrize("name", _real_names())
+def test_real_trials_run_near_kin_or_say_why(name):
+    """Each real trial fuses and stays within a few cm of kin (never NaN where kin exists), or
+    is refused in one line naming the file and its cause."""
     path = shared_file(name)
-    est = run(path, markerset=str(MARKERSETS / markerset) if markerset else None)
+    assert name in RUN_OUTCOMES, f"state what `run` gives on {name} in RUN_OUTCOMES"
+    outcome, detail = RUN_OUTCOMES[name]
+    if outcome == "refused":
+        with pytest.raises(ComfusionError, match=detail) as info:
+            run(path)
+        assert name in str(info.value) and "\n" not in str(info.value)
+        return
+    est = run(path, markerset=str(MARKERSETS / detail) if detail else None)
     both = np.all(np.isfinite(est.com), axis=1) & np.all(np.isfinite(est.kin), axis=1)
     assert both.any()
     assert np.max(np.abs(est.com[both] - est.kin[both])) < 0.05
     kin_ok = np.all(np.isfinite(est.kin), axis=1)
     assert np.all(np.isfinite(est.com[kin_ok]))
-
-
-@pytest.mark.parametrize(
-    "name, fragment",
-    [("c3dorg_type4.c3d", "marker set"), ("c3dorg_evart_badfp.c3d", "inconsistent analog layout")],
-)
-def test_real_trials_that_cannot_run_say_why(name, fragment):
-    path = shared_file(name)
-    with pytest.raises(ComfusionError, match=fragment) as info:
-        run(path)
-    assert name in str(info.value) and "\n" not in str(info.value)
 
 
 def test_real_jump_mid_flight_acceleration():

@@ -172,20 +172,47 @@ def test_analog_rate_that_is_not_a_multiple_of_the_point_rate(tmp_path):
     assert "ANALOG:RATE 1037.5 Hz" in trial.plate_error
 
 
-def test_real_trials_read(shared_data):
-    for path in shared_trials():
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            if path.name == "c3dorg_evart_badfp.c3d":
-                # ANALOG:RATE (1000 Hz) disagrees with the header's 17 samples per 60 Hz frame:
-                # ezc3d reads every frame after the first with the wrong stride
-                with pytest.raises(ComfusionError, match="inconsistent analog layout"):
-                    read_trial(path)
-                continue
-            trial = read_trial(path)
-        assert trial.n_frames > 0 and trial.points.shape[2] == 3
-        finite = trial.points[np.isfinite(trial.points)]
-        assert np.abs(finite).max() < 20.0, "positions are in metres"
+# What reading each real trial of ../shared/data gives: "read", or the cause it is refused for.
+# A file added to the folder fails test_real_trials_read until its outcome is stated here.
+READ_OUTCOMES = {
+    "bzoo_HC030A01_static.c3d": "read",
+    "bzoo_HC030A05_walk.c3d": "read",
+    # ANALOG:RATE (1000 Hz) disagrees with the header's 17 samples per 60 Hz frame: ezc3d reads
+    # every frame after the first with the wrong stride
+    "c3dorg_evart_badfp.c3d": "inconsistent analog layout",
+    "c3dorg_mac_sample_jump2.c3d": "read",
+    "c3dorg_type4.c3d": "read",
+    "ezc3dtest_FP_Type1.c3d": "read",
+    "ezc3dtest_FP_Type3.c3d": "read",
+    "ezc3dtest_Kistler.c3d": "data section overlaps the parameter section",
+    "ezc3dtest_Qualisys.c3d": "read",
+    "ezc3dtest_read_NOTworking2.c3d": "data section overlaps the parameter section",
+    "opensim_walking2.c3d": "read",
+    "pyorerun_running_0002.c3d": "read",
+    "qtm_cgm2_gait_type5_raw.c3d": "read",
+}
+
+
+def _real_names() -> list[str]:
+    return sorted(set(READ_OUTCOMES) | {p.name for p in shared_trials()})
+
+
+@pytest.mark.parametrize("name", _real_names())
+def test_real_trials_read(name):
+    path = shared_file(name)
+    assert name in READ_OUTCOMES, f"state what reading {name} gives in READ_OUTCOMES"
+    expected = READ_OUTCOMES[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if expected != "read":
+            with pytest.raises(ComfusionError, match=expected) as info:
+                read_trial(path)
+            assert name in str(info.value) and "\n" not in str(info.value)
+            return
+        trial = read_trial(path)
+    assert trial.n_frames > 0 and trial.points.shape[2] == 3
+    finite = trial.points[np.isfinite(trial.points)]
+    assert np.abs(finite).max() < 20.0, "positions are in metres"
 
 
 def test_real_vicon_metadata():
