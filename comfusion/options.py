@@ -159,6 +159,12 @@ class Options:
     segments: bool = _setting(
         False, "--segments", "Also output each segment's CoM (its mass goes in the record)."
     )
+    require_plates: bool = _setting(
+        False,
+        "--require-plates",
+        "Refuse a trial whose force plates are absent or unusable (no load, not in the markers' "
+        "frame, impossible readings) instead of writing its kinematic CoM with a warning.",
+    )
 
     def __post_init__(self) -> None:
         for spec in dataclasses.fields(self):

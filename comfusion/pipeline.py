@@ -18,7 +18,8 @@ left (io, body, plates, fusion); nothing to its right (results, app, study).
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,19 +27,20 @@ import numpy as np
 from ._shared.arrays import dilate, interpolate_nan, missing_rows, second_difference
 from ._shared.constants import GRAVITY
 from ._shared.filtering import lowpass
-from .errors import ComfusionError
+from .errors import ComfusionError, DataWarning
 from .io import Trial, read_trial
 from .options import Options
 from .plates.central_axis import central_axis_at_height
 from .plates.masks import contact_mask, feet_off_plates, foot_markers, force_deficit
 from .plates.mass import (
+    IMPULSE_SOURCE,
     STANDING_MIN_S,
     mass_from_impulse,
     mass_from_standing,
     remove_force_offset,
     resolve_mass,
 )
-from .plates.signals import PlateSignals, plate_signals
+from .plates.signals import PlateSignals, plate_signals, usable_plate_signals
 from .plates.vertical import VerticalAxis
 
 __all__ = [
@@ -64,8 +66,16 @@ HANDOVER_S = 0.25
 INCOMPLETE_DILATION_S = 0.03
 # The first and last frames, where the low-passed kinematic acceleration is unreliable, s.
 _UNRELIABLE_ENDS_S = 0.1
-# The vertical when the plates cannot tell it (no plates, no load).
+# The vertical when neither the plates nor the markers can tell it.
 _ASSUMED_UP = VerticalAxis(2, 1, False, float("nan"))
+# The body model's CoM lies among its markers: this far outside their box it is wrong, m.
+KIN_MARKER_MARGIN_M = 0.3
+# The fused CoM departs from kin by a few cm at most (model bias, soft tissue); this much means
+# the wrench does not describe the body (wrong calibration, units or mass), m.
+MAX_FUSED_DEPARTURE_M = 0.15
+# The plates weigh the subject within a few % of the true mass (6 % at worst on the real trials);
+# a quarter off, the mass or the plates are wrong.
+MASS_CONFLICT = 0.25
 
 
 @dataclass(frozen=True)
@@ -159,6 +169,7 @@ class ContactState:
     mass_kg: float
     mass_source: str
     notes: tuple[str, ...]
+    conflict: str | None = None  # why the mass and the plates' weighing cannot both be right
 
 
 def contact_and_mass(
@@ -190,8 +201,10 @@ def contact_and_mass(
     unreliable[len(unreliable) - ends :] = True
     static = static_mass(options)
     candidate = complete.copy()
+    weighed = None  # the plates' own weighing of the subject (impulse over complete frames)
     for _ in range(2):
         guess = mass_from_impulse(signals, kin, candidate, fs)
+        weighed = guess if guess is not None else weighed
         mass, _, _ = resolve_mass(
             trial, given_kg=options.mass_kg, static=static, from_impulse=guess, quiet=True
         )
@@ -205,11 +218,24 @@ def contact_and_mass(
         trial, given_kg=options.mass_kg, static=static, from_impulse=guess
     )
     if mass is None:
+        if weighed is not None:
+            raise ComfusionError(
+                f"body mass unknown: the file carries none and the plates weigh the subject at "
+                f"{weighed:.3g} kg, not a person (check the analog scales); give --mass KG"
+            )
         raise ComfusionError(
             "body mass unknown: the file carries none and the wrench is never complete for "
             "0.3 s; give --mass KG or --static FILE"
         )
-    return ContactState(contact, candidate, mass, source, tuple(notes))
+    conflict = None
+    weighed_other = source != IMPULSE_SOURCE and weighed is not None
+    if weighed_other and abs(weighed - mass) > MASS_CONFLICT * mass:
+        conflict = (
+            f"the body mass ({mass:.3g} kg, {source}) and the plates' weighing of the subject "
+            f"({weighed:.3g} kg, {IMPULSE_SOURCE}) differ by {100 * abs(weighed / mass - 1):.0f} "
+            "%: the mass or the plates' calibration is wrong"
+        )
+    return ContactState(contact, candidate, mass, source, tuple(notes), conflict)
 
 
 def plate_cues(
@@ -412,19 +438,32 @@ def hand_over(fused: np.ndarray, inputs: FusionInputs, causal: bool) -> np.ndarr
 
 
 def estimate_trial(trial: Trial, options: Options) -> Estimate:
-    """Fused CoM of a read trial (see the module docstring for the chain)."""
+    """Fused CoM of a read trial (see the module docstring for the chain).
+
+    A trial whose plates cannot describe the subject (none, no load, not in the markers' frame,
+    impossible readings, a body mass they contradict, a fused CoM that leaves the kinematic one)
+    gets its kinematic CoM, recorded as ``kinematic``, and a one-line warning naming the cause;
+    with ``require_plates`` that cause is the error instead."""
     notes: list[str] = list(trial.notes)
-    use_plates = options.method != "kinematic" or bool(trial.plates)
-    signals = plate_signals(trial, options.zero) if use_plates else None
-    body = kinematic_com(trial, options, signals.up if signals is not None else None)
+    _require_markers(trial)
+    signals, marker_up, unusable = usable_plate_signals(trial, options.zero)
+    if signals is not None and signals.left_out:
+        _warn(trial, "force plates left out: " + "; ".join(signals.left_out), notes)
+    if unusable is not None and options.require_plates:
+        raise ComfusionError(f"{unusable} (--require-plates)")
+    up = signals.up if signals is not None else (marker_up or _ASSUMED_UP)
+    body = kinematic_com(trial, options, up)
     notes += list(body.notes)
-    if signals is None:  # kinematics only, and the file has no plates
-        return _kinematic_only(trial, options, body, notes)
+    _check_kin_in_markers(trial, body.com)
+    if signals is None:
+        return _kinematic_only(trial, options, body, notes, up, unusable)
     notes += list(signals.zeroing)
     kin = body.com
     fs = trial.point_rate_hz
     state = contact_and_mass(trial, options, signals, kin)
     notes += list(state.notes)
+    if state.conflict is not None:
+        return _kinematic_only(trial, options, body, notes, up, state.conflict)
     if options.zero == "auto" and signals.never_unloaded:
         signals, offset_note = remove_force_offset(
             signals, kin, state.complete, state.mass_kg, fs, state.mass_source
@@ -450,6 +489,9 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         fused = fuse(inputs, options)
         notes += list(fused.notes)
         com = hand_over(fused.com, inputs, options.mode == "causal")
+        departure = _departure(com, kin, fs)
+        if departure is not None:
+            return _kinematic_only(trial, options, body, notes, up, departure)
         crossovers = fused.crossovers_hz
         if fused.components is not None and options.components:
             missing = inputs.kin_missing[:, None]
@@ -477,8 +519,70 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     )
 
 
-def _kinematic_only(trial: Trial, options: Options, body, notes: list[str]) -> Estimate:
-    """The estimate of a trial without plates: kin, and the mass from what is known."""
+def _warn(trial: Trial, message: str, notes: list[str]) -> None:
+    """A one-line DataWarning naming the trial, also kept in the run's notes."""
+    notes.append(message)
+    warnings.warn(f"{trial.path}: {message}", DataWarning, stacklevel=3)
+
+
+def _require_markers(trial: Trial) -> None:
+    """The CoM needs marker trajectories: refuse a trial without any, naming what it holds."""
+    if not trial.labels:
+        plates = f", {len(trial.plates)} force plates" if trial.plates else ""
+        raise ComfusionError(
+            f"no markers: the file holds analog channels only ({len(trial.analog_labels)} "
+            f"channels{plates}); the CoM needs marker trajectories"
+        )
+    if not np.isfinite(trial.points).any():
+        raise ComfusionError(f"no markers: none of the {len(trial.labels)} points has data")
+
+
+def _check_kin_in_markers(trial: Trial, kin: np.ndarray) -> None:
+    """The body model's CoM lies among the markers (their box in each frame, grown by
+    ``KIN_MARKER_MARGIN_M``); far outside it the joint centres are wrong: refused."""
+    seen = np.all(np.isfinite(kin), axis=1) & np.isfinite(trial.points[:, :, 0]).any(axis=1)
+    if not seen.any():
+        return
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        low = np.nanmin(trial.points[seen], axis=1)
+        high = np.nanmax(trial.points[seen], axis=1)
+    outside = np.linalg.norm(np.maximum(low - kin[seen], kin[seen] - high).clip(min=0), axis=1)
+    worst = int(np.argmax(outside))
+    if outside[worst] > KIN_MARKER_MARGIN_M:
+        frame = int(trial.frame_numbers[seen][worst])
+        raise ComfusionError(
+            f"the kinematic CoM lies {outside[worst]:.3g} m outside the markers (frame {frame}): "
+            "the body model's joint centres are wrong (subject measurements in another unit?)"
+        )
+
+
+def _departure(com: np.ndarray, kin: np.ndarray, fs: float) -> str | None:
+    """Why the fused CoM cannot be right: it leaves the kinematic CoM by more than
+    ``MAX_FUSED_DEPARTURE_M`` (the wrench does not describe this body); None when it stays."""
+    with np.errstate(invalid="ignore"):
+        distance = np.linalg.norm(com - kin, axis=1)
+    if not np.isfinite(distance).any() or np.nanmax(distance) <= MAX_FUSED_DEPARTURE_M:
+        return None
+    worst = int(np.nanargmax(distance))
+    return (
+        f"the fused CoM leaves the kinematic CoM by {distance[worst]:.3g} m at {worst / fs:.2f} s "
+        "(more than a wrench that describes this body allows)"
+    )
+
+
+def _kinematic_only(
+    trial: Trial, options: Options, body, notes: list[str], up: VerticalAxis, why: str | None
+) -> Estimate:
+    """The estimate from the markers alone: kin, the mass from what is known, recorded as
+    ``kinematic``; ``why`` the plates were not used is warned about (unless kinematics was asked
+    for) and noted."""
+    if why is not None:
+        message = f"{why}; the estimate is the kinematic CoM"
+        if options.method != "kinematic":
+            _warn(trial, message, notes)
+        else:
+            notes.append(message)
     mass, source, mass_notes = resolve_mass(
         trial, given_kg=options.mass_kg, static=static_mass(options)
     )
@@ -487,7 +591,7 @@ def _kinematic_only(trial: Trial, options: Options, body, notes: list[str]) -> E
     no = np.zeros(n, dtype=bool)
     return _estimate(
         trial,
-        options,
+        replace(options, method="kinematic"),
         body,
         com=body.com.copy(),
         cp=body.com.copy(),
@@ -498,7 +602,7 @@ def _kinematic_only(trial: Trial, options: Options, body, notes: list[str]) -> E
         wrench_complete=no,
         mass_kg=mass,
         mass_source=source,
-        vertical_axis=_ASSUMED_UP,
+        vertical_axis=up,
         notes=tuple(notes + mass_notes),
     )
 

@@ -216,30 +216,42 @@ def test_interrupted_run_leaves_no_partial_file(tmp_path):
     assert all(p.name.startswith(".") for p in out.rglob("*.part"))
 
 
-def test_a_trial_without_plates_needs_the_kinematic_method(tmp_path):
-    """Plug-in Gait markers but no FORCE_PLATFORM: the default method fails in one line,
-    --method kinematic writes kin."""
+def test_a_trial_without_plates_gets_its_kinematic_com_unless_plates_are_required(tmp_path):
+    """Plug-in Gait markers but no FORCE_PLATFORM (a static capture, a plate-less room): `run`
+    writes kin with a one-line warning and exit 0, recorded as kinematic; --require-plates makes
+    it the error; a batch with a plated trial beside it is not failed by it."""
+    import json
+
     from c3d_factory import write_c3d
 
     walk, _ = simulated("treadmill-walk", 4.0, seed=41)
     trial = read_trial(walk)
+    folder = tmp_path / "session"
+    folder.mkdir()
     path = write_c3d(
-        tmp_path / "markers_only.c3d",
+        folder / "markers_only.c3d",
         labels=list(trial.labels),
         points=trial.points * 1000.0,
         point_rate=trial.point_rate_hz,
         processing={"Bodymass": 75.0},
     )
-    failed = cli("run", path, "-o", tmp_path / "a.csv")
-    assert failed.exit_code == 1
-    assert (
-        "markers_only.c3d: the trial has no force plates (use --method kinematic)" in failed.stderr
-    )
-    done = cli("run", path, "-o", tmp_path / "b.csv", "--method", "kinematic")
-    assert done.exit_code == 0
-    table = pd.read_csv(tmp_path / "b.csv")
+    done = cli("run", path, "-o", tmp_path / "a.csv")
+    assert done.exit_code == 0, done.stderr
+    warned = [line for line in done.stderr.splitlines() if "warning" in line]
+    assert warned == [
+        f"comfusion: warning: {path}: the trial has no force plates; the estimate is the "
+        "kinematic CoM"
+    ]
+    table = pd.read_csv(tmp_path / "a.csv")
     np.testing.assert_array_equal(table["com_x"], table["kin_x"])
     assert table["grf_z"].isna().all() and (table["contact"] == 0).all()
+    assert json.loads((tmp_path / "a.csv.json").read_text())["method"] == "kinematic"
+    required = cli("run", path, "-o", tmp_path / "b.csv", "--require-plates")
+    assert required.exit_code == 1
+    assert "markers_only.c3d: the trial has no force plates (--require-plates)" in required.stderr
+    (folder / "walk.c3d").write_bytes(walk.read_bytes())
+    batch = cli("run", folder, "-o", f"{tmp_path / 'out'}/")
+    assert batch.exit_code == 0 and "2 done" in batch.stderr
 
 
 def hang_on_walk(task: Task):

@@ -332,15 +332,13 @@ PLATE_OUTCOMES = {
     "c3dorg_type4.c3d": "agree",
     "ezc3dtest_FP_Type1.c3d": "agree, type 1",
     "ezc3dtest_FP_Type3.c3d": "agree",
-    "ezc3dtest_Kistler.c3d": "data section overlaps the parameter section",
+    "ezc3dtest_Kistler.c3d": "agree",
     "ezc3dtest_Qualisys.c3d": "agree",
-    "ezc3dtest_read_NOTworking2.c3d": "data section overlaps the parameter section",
+    "ezc3dtest_read_NOTworking2.c3d": "no plates",
     "opensim_walking2.c3d": "agree",
     "pyorerun_running_0002.c3d": "agree",
     "qtm_cgm2_gait_type5_raw.c3d": "ezc3d refuses type 5",
 }
-# ezc3d's plate outputs are in POINT:UNITS (its unit_position); metres per unit:
-_EZC3D_UNITS = {"mm": 1e-3, "m": 1.0, "cm": 1e-2}
 
 
 def _real_names() -> list[str]:
@@ -375,7 +373,9 @@ def test_real_trials_agree_with_ezc3d(name):
     reference = ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]
     for plate, ref in zip(trial.plates, reference, strict=True):
         ours = plate_wrench(plate)
-        length = _EZC3D_UNITS[ref["unit_position"]]
+        # ezc3d's lengths are in the file's units (its unit label says "m" when POINT:UNITS is
+        # missing); ours in m: the ratio of the corners is the file's length unit
+        length = np.linalg.norm(plate.corners) / np.linalg.norm(ref["corners"])
         force = ref["force"].T
         assert np.max(np.abs(ours.force - force)) <= 1e-6 * np.max(np.abs(force)) + 1e-9
         loaded = np.abs(ours.force @ ours.normal) > 50

@@ -169,9 +169,10 @@ RUN_OUTCOMES = {
     # Davis / BTS, cluster and ISB / IOR labels: no built-in marker set (yet)
     "ezc3dtest_FP_Type1.c3d": ("refused", "marker set"),
     "ezc3dtest_FP_Type3.c3d": ("refused", "marker set"),
-    "ezc3dtest_Kistler.c3d": ("refused", "data section overlaps the parameter section"),
+    "ezc3dtest_Kistler.c3d": ("refused", "no markers: the file holds analog channels only"),
     "ezc3dtest_Qualisys.c3d": ("refused", "marker set"),
-    "ezc3dtest_read_NOTworking2.c3d": ("refused", "data section overlaps the parameter section"),
+    # upper-body Plug-in-Gait labels only (no legs), no plates, 25 Hz
+    "ezc3dtest_read_NOTworking2.c3d": ("refused", "marker set"),
     "opensim_walking2.c3d": ("done", "example-opensim-walking.toml"),
     "pyorerun_running_0002.c3d": ("done", "example-qualisys-running.toml"),
     "qtm_cgm2_gait_type5_raw.c3d": ("done", None),

@@ -22,7 +22,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from comfusion._shared.constants import GRAVITY
-from comfusion.errors import ComfusionError
+from comfusion.errors import ComfusionError, DataWarning
 from comfusion.io import read_trial
 from comfusion.pipeline import Options, estimate
 from comfusion.plates import resample_to_points, saturated_samples
@@ -187,11 +187,16 @@ def test_analog_rate_not_a_multiple_of_the_point_rate_is_a_clear_error(short_wal
     assert trial.plates == ()
     assert "ANALOG:RATE 1050" in trial.plate_error
     with pytest.raises(ComfusionError, match="analog layout is inconsistent") as raised:
-        _quiet_estimate(path)
+        _quiet_estimate(path, Options(require_plates=True))
     assert str(path) in str(raised.value)
-    # The markers are intact: kinematics alone still works, and gives the same CoM.
+    # The markers are intact: the default run warns and writes the kinematic CoM, the same as
+    # --method kinematic gives.
+    with pytest.warns(DataWarning, match="analog layout is inconsistent.*kinematic CoM"):
+        fallback = estimate(path)
+    assert fallback.options.method == "kinematic"
     kinematic = _quiet_estimate(path, Options(method="kinematic"))
     np.testing.assert_allclose(kinematic.com, reference.com, atol=1e-9)
+    np.testing.assert_array_equal(fallback.com, kinematic.com)
 
 
 @pytest.mark.parametrize("analog_rate", [1200.0, 900.0])

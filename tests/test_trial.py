@@ -22,7 +22,10 @@ def test_points_are_converted_to_metres_with_point_units(tmp_path):
 
 
 def test_gaps_are_nan_whatever_the_exporter_wrote(tmp_path):
-    points = np.tile([100.0, 200.0, 300.0], (6, 3, 1))
+    # three markers of a person: foot, hip, head (mm)
+    points = np.tile(
+        [[100.0, 200.0, 80.0], [150.0, 250.0, 900.0], [120.0, 230.0, 1650.0]], (6, 1, 1)
+    )
     points[1, 0] = np.nan  # NaN
     points[2, 1] = 0.0  # all-zero sample
     residuals = np.zeros((1, 3, 6))
@@ -114,6 +117,158 @@ def test_truncated_files_are_reported_not_crashed_on(tmp_path, keep_fraction):
         read_trial(cut)
 
 
+def _body_points(n_frames: int = 50, n_markers: int = 12) -> np.ndarray:
+    """A standing person's markers in mm, swaying slowly: feet to head, 0.4 m wide."""
+    rng = np.random.default_rng(3)
+    base = np.column_stack(
+        [rng.uniform(-200, 200, n_markers), rng.uniform(-150, 150, n_markers)]
+        + [np.linspace(60.0, 1700.0, n_markers)]
+    )
+    sway = 5.0 * np.sin(np.linspace(0, 2, n_frames))[:, None, None] * np.array([1.0, 0.5, 0])
+    return base[None] + sway
+
+
+def _labels(n: int = 12) -> list[str]:
+    return [f"M{i}" for i in range(n)]
+
+
+def _set_byte(path, offset: int, value: int) -> None:
+    data = bytearray(path.read_bytes())
+    data[offset] = value
+    path.write_bytes(bytes(data))
+
+
+def test_a_parameter_block_count_past_the_data_start_is_read_as_ezc3d_does(tmp_path):
+    # ezc3dtest_read_NOTworking2's layout: the section's block count runs past the header's
+    # data start, the records end before it. ezc3d and the c3d package read the data from the
+    # header's block; so does comfusion.
+    path = write_c3d(tmp_path / "good.c3d", labels=_labels(), points=_body_points())
+    reference = read_trial(path)
+    start = (path.read_bytes()[0] - 1) * 512
+    for blocks in (40, 1):
+        _set_byte(path, start + 2, blocks)
+        trial = read_trial(path)
+        np.testing.assert_array_equal(trial.points, reference.points)
+
+
+def test_parameter_records_that_run_into_the_data_are_refused(tmp_path):
+    path = write_c3d(tmp_path / "good.c3d", labels=_labels(), points=_body_points())
+    data = bytearray(path.read_bytes())
+    data[16:18] = (2).to_bytes(2, "little")  # header: data at block 2, where the parameters are
+    path.write_bytes(bytes(data))
+    with pytest.raises(ComfusionError, match="parameter records run to byte"):
+        read_trial(path)
+
+
+def test_an_analog_only_file_is_read_without_points(tmp_path):
+    path = write_c3d(
+        tmp_path / "analog.c3d", labels=[], points=np.zeros((20, 0, 3)), analogs=np.ones((6, 200))
+    )
+    trial = read_trial(path)
+    assert trial.points.shape == (20, 0, 3) and trial.labels == ()
+    assert trial.n_analog_samples == 200
+
+
+@pytest.mark.parametrize("unit", ["m", "cm", "dm", "in", "ft"])
+def test_a_point_unit_the_data_are_not_in_is_refused(tmp_path, unit):
+    path = write_c3d(tmp_path / "u.c3d", labels=_labels(), points=_body_points(), point_units=unit)
+    with pytest.raises(ComfusionError, match=r"not a human body in POINT:UNITS.*in mm they would"):
+        read_trial(path)
+
+
+def test_points_in_any_length_unit_read_the_same_body(tmp_path):
+    millimetres = _body_points()
+    reference = read_trial(write_c3d(tmp_path / "mm.c3d", labels=_labels(), points=millimetres))
+    for unit, per_mm in (("cm", 0.1), ("m", 1e-3), ("dm", 0.01), ("in", 1 / 25.4)):
+        path = write_c3d(
+            tmp_path / f"{unit}.c3d",
+            labels=_labels(),
+            points=millimetres * per_mm,
+            point_units=unit,
+        )
+        np.testing.assert_allclose(read_trial(path).points, reference.points, rtol=1e-6)
+
+
+def test_missing_point_units_on_metre_data_are_read_as_metres(tmp_path):
+    path = write_c3d(tmp_path / "m.c3d", labels=_labels(), points=_body_points() / 1000)
+    patch = bytearray(path.read_bytes())
+    at = patch.index(b"mm", (patch[0] - 1) * 512)  # POINT:UNITS "mm" -> "??"
+    patch[at : at + 2] = b"??"
+    path.write_bytes(bytes(patch))
+    with pytest.warns(UserWarning, match="read as m"):
+        trial = read_trial(path)
+    np.testing.assert_allclose(trial.points, _body_points() / 1000, rtol=1e-6)
+
+
+def test_markers_that_jump_metres_between_frames_are_refused(tmp_path):
+    points = _body_points(60)
+    points[::2] += 3000.0  # every other frame 3 m away: a misread data section
+    path = write_c3d(tmp_path / "jump.c3d", labels=_labels(), points=points)
+    with pytest.raises(ComfusionError, match="markers jump a median"):
+        read_trial(path)
+
+
+def test_a_header_scale_of_minus_zero_on_float_data_is_refused(tmp_path):
+    path = write_c3d(tmp_path / "f.c3d", labels=_labels(), points=_body_points())
+    data = bytearray(path.read_bytes())
+    data[12:16] = bytes.fromhex("00000080")  # -0.0: "integer data", the file holds floats
+    path.write_bytes(bytes(data))
+    with pytest.raises(ComfusionError, match="declares integer data but the data section holds"):
+        read_trial(path)
+
+
+def test_analog_used_doubled_is_refused_before_ezc3d_reads_the_wrong_stride(tmp_path):
+    path = write_c3d(
+        tmp_path / "a.c3d", labels=_labels(), points=_body_points(), analogs=np.zeros((6, 500))
+    )
+    patch_parameter(path, "ANALOG", "USED", [12])
+    with pytest.raises(ComfusionError, match=r"ANALOG:USED is 12|wrong stride"):
+        read_trial(path)
+
+
+def test_an_absurd_analog_rate_is_refused_at_once(tmp_path):
+    import time
+
+    path = write_c3d(
+        tmp_path / "a.c3d", labels=_labels(), points=_body_points(), analogs=np.zeros((6, 500))
+    )
+    patch_parameter(path, "ANALOG", "RATE", [1e9])
+    started = time.perf_counter()
+    with pytest.raises(ComfusionError, match="wrong stride"):
+        read_trial(path)
+    assert time.perf_counter() - started < 1.0
+
+
+def test_what_the_c3d_library_writes_to_stderr_is_folded_into_the_error(tmp_path):
+    """ezc3d writes to file descriptor 2 directly (C++): captured around the call, and left for
+    the batch to report when the library kills the process (``terminate called ...``)."""
+    import subprocess
+    import sys
+
+    from comfusion.io.reader import _native_stderr, native_crash_report
+
+    trial = tmp_path / "crash.c3d"
+    code = (
+        "import os, sys\n"
+        "from pathlib import Path\n"
+        "from comfusion.io.reader import _native_stderr\n"
+        f"with _native_stderr(Path({str(trial)!r})):\n"
+        '    os.write(2, b"terminate called after throwing an instance of "\n'
+        "             b\"'std::out_of_range'\\n\")\n"
+        "    os.abort()\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode != 0 and "terminate" not in done.stderr
+    report = native_crash_report(trial)
+    assert report == "terminate called after throwing an instance of 'std::out_of_range'"
+    assert native_crash_report(trial) is None  # consumed
+    with _native_stderr(trial) as said:
+        import os
+
+        os.write(2, b"a library message\n")
+    assert said == ["a library message"]
+
+
 def test_zero_frames(tmp_path):
     path = write_c3d(tmp_path / "one.c3d", n_frames=1)
     data = bytearray(path.read_bytes())
@@ -184,9 +339,11 @@ READ_OUTCOMES = {
     "c3dorg_type4.c3d": "read",
     "ezc3dtest_FP_Type1.c3d": "read",
     "ezc3dtest_FP_Type3.c3d": "read",
-    "ezc3dtest_Kistler.c3d": "data section overlaps the parameter section",
+    "ezc3dtest_Kistler.c3d": "read",  # analog only: no points, 2 type-3 plates
     "ezc3dtest_Qualisys.c3d": "read",
-    "ezc3dtest_read_NOTworking2.c3d": "data section overlaps the parameter section",
+    # the parameter section's block count (8) runs past the header's data start (block 5); the
+    # records end before it, and ezc3d and the c3d package read the data from the header's block
+    "ezc3dtest_read_NOTworking2.c3d": "read",
     "opensim_walking2.c3d": "read",
     "pyorerun_running_0002.c3d": "read",
     "qtm_cgm2_gait_type5_raw.c3d": "read",
@@ -212,6 +369,9 @@ def test_real_trials_read(name):
         trial = read_trial(path)
     assert trial.n_frames > 0 and trial.points.shape[2] == 3
     finite = trial.points[np.isfinite(trial.points)]
+    if name == "ezc3dtest_Kistler.c3d":  # analog channels only
+        assert finite.size == 0 and len(trial.plates) == 2
+        return
     assert np.abs(finite).max() < 20.0, "positions are in metres"
 
 

@@ -1,14 +1,24 @@
 """Structural check of a C3D file before ezc3d parses it.
 
 ezc3d reads whatever the header and parameter section say; a file cut inside its parameter section
-or with corrupted record offsets can crash it (segmentation fault) instead of raising. This module
-walks the 512-byte header and the parameter records with bounds checks, in pure Python, so that a
-damaged file is reported as a one-line error naming the cause. It owns no science and reads only
-the first blocks of the file (the parameter section), never the data section.
+or with corrupted record offsets can crash it (segmentation fault) instead of raising, and counts
+it allocates from can make it work for minutes. This module walks the 512-byte header and the
+parameter records with bounds checks, in pure Python, so that a damaged file is reported as a
+one-line error naming the cause. It owns no science and reads only the first blocks of the file
+(the parameter section), never the data section.
+
+Where the header and the parameter section disagree, the file is read as ezc3d reads it (the
+independent ``c3d`` package agrees): the data start at the header's block (word 9), whatever the
+parameter section's block count or POINT:DATA_START say; the parameter records run to their
+terminator; POINT:USED, POINT:FRAMES (when not 0), ANALOG:USED and ANALOG:RATE / POINT:RATE (when
+POINT:RATE is at least 1 Hz) override the header's counts. Only what then cannot be read is
+refused: records that run into the data or past the end of the file, a frame stride other than
+the header's (every frame would be misread), a number format the data section's size contradicts.
 """
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +33,8 @@ _PROCESSORS = {84: "Intel", 85: "DEC", 86: "MIPS"}
 
 @dataclass(frozen=True)
 class C3DLayout:
-    """What the header and parameter section declare about the file's layout."""
+    """What the header and parameter section declare about the file's layout, reconciled as
+    ezc3d reconciles them."""
 
     processor: str
     n_points: int
@@ -35,6 +46,8 @@ class C3DLayout:
     data_start_block: int
     point_rate_hz: float
     file_size: int
+    declared_frames: int | None = None  # POINT:FRAMES, else the header's span; None: unknown
+    parameters_end: int = 0  # byte offset just after the last parameter record
 
     @property
     def bytes_per_frame(self) -> int:
@@ -65,12 +78,15 @@ def _read_float(raw: bytes, processor: str) -> float:
 
 
 def check_c3d_layout(path: str | Path) -> C3DLayout:
-    """Validate the header and parameter section of a C3D file; return its declared layout.
+    """Validate the header and parameter section of a C3D file; return its layout as ezc3d will
+    read it.
 
     Raises ComfusionError (without the path; the caller attaches it) when the file is empty, is
-    not a C3D file, is cut inside its header or parameter section, or its parameter records point
-    outside the section. The data section is not read here; ``frames_in_file`` lets the reader
-    compare the declared frame count with what the file can hold.
+    not a C3D file, is cut inside its header or parameter section, its parameter records point
+    outside the file or run into the data section, or ezc3d would read its frames with another
+    stride or number format than the data section holds. The data section is not read here;
+    ``frames_in_file`` lets the reader compare the declared frame count with what the file can
+    hold.
     """
     path = Path(path)
     size = path.stat().st_size
@@ -88,81 +104,109 @@ def check_c3d_layout(path: str | Path) -> C3DLayout:
         section_head = handle.read(4)
         if len(section_head) < 4:
             raise ComfusionError("truncated C3D file: it ends before its parameter section")
-        n_blocks = section_head[2]
         processor = _PROCESSORS.get(section_head[3])
         if processor is None:
             raise ComfusionError(f"corrupt C3D file: unknown processor type {section_head[3]}")
-        section_end = param_offset + n_blocks * _BLOCK
-        if n_blocks == 0:
-            raise ComfusionError("corrupt C3D file: empty parameter section")
-        if size < section_end:
-            raise ComfusionError(
-                f"truncated C3D file: {size} bytes, its parameter section alone needs {section_end}"
-            )
+        endian = ">" if processor == "MIPS" else "<"
+        words = struct.unpack(endian + "12h", head[:24])
+        data_start_block = words[8]
+        if data_start_block < 1:
+            raise ComfusionError(f"corrupt C3D header: data section at block {data_start_block}")
+        # The records run to their terminator, before or after the end the section's block count
+        # declares (ezc3d reads them either way): read to the later of that end and the data
+        # start, within the file.
+        declared_end = param_offset + section_head[2] * _BLOCK
+        limit = min(size, max(declared_end, (data_start_block - 1) * _BLOCK, param_offset + 4))
         handle.seek(param_offset)
-        section = handle.read(n_blocks * _BLOCK)
-
-    endian = ">" if processor == "MIPS" else "<"
-    words = struct.unpack(endian + "12h", head[:24])
-    n_points = words[1]
-    analog_per_frame = words[2]
-    first_frame = words[3]
-    last_frame = words[4]
-    scale = _read_float(head[12:16], processor)
-    data_start_block = words[8]
+        section = handle.read(limit - param_offset)
+    records, parameters_end = _walk(section, endian, param_offset, ends_file=limit == size)
+    n_points, analog_per_frame = words[1], words[2]
     analog_samples_per_frame = words[9]
-    rate = _read_float(head[20:24], processor)
     if n_points < 0 or analog_per_frame < 0 or analog_samples_per_frame < 0:
         raise ComfusionError("corrupt C3D header: negative point or analog counts")
-    if data_start_block < 1:
-        raise ComfusionError(f"corrupt C3D header: data section at block {data_start_block}")
-    if data_start_block - 1 < param_block - 1 + n_blocks:
-        raise ComfusionError("corrupt C3D header: data section overlaps the parameter section")
-    records = list(parameter_records(section, endian, param_offset))
-    _check_counts(records, section, endian, param_offset, n_points, analog_per_frame)
-    return C3DLayout(
+    data_offset = (data_start_block - 1) * _BLOCK
+    if data_offset < parameters_end:
+        raise ComfusionError(
+            f"corrupt C3D file: the parameter records run to byte {parameters_end}, into the "
+            f"data section the header starts at block {data_start_block} (byte {data_offset})"
+        )
+    values = _scalar_values(records, section, processor, param_offset)
+    _check_counts(values, n_points, analog_per_frame)
+    _check_stride(values, analog_per_frame, analog_samples_per_frame)
+    scale = _read_float(head[12:16], processor)
+    layout = C3DLayout(
         processor=processor,
         n_points=n_points,
         analog_per_frame=analog_per_frame,
         analog_samples_per_frame=analog_samples_per_frame,
-        first_frame=first_frame,
-        last_frame=last_frame,
+        first_frame=words[3],
+        last_frame=words[4],
         float_data=scale < 0,
         data_start_block=data_start_block,
-        point_rate_hz=rate,
+        point_rate_hz=_read_float(head[20:24], processor),
         file_size=size,
+        declared_frames=_declared_frames(values, words[3], words[4]),
+        parameters_end=parameters_end,
     )
+    _check_number_format(layout, scale)
+    return layout
 
 
-def _first_int(record, section: bytes, endian: str, base: int) -> int | None:
-    """The first value of an integer (or byte, or float) parameter record."""
+def _walk(section: bytes, endian: str, base: int, ends_file: bool):
+    """The records of the parameter section and the file offset just after the last one; a
+    record cut by the end of the file is a truncation, one pointing elsewhere a corruption."""
+    records: list[ParameterRecord] = []
+    try:
+        records.extend(parameter_records(section, endian, base))
+    except ComfusionError as error:
+        if ends_file and ("past its end" in error.cause or "outside" in error.cause):
+            cause = "truncated C3D file: it ends inside its parameter section"
+            raise ComfusionError(cause) from None
+        raise
+    return records, max((r.end for r in records), default=base + 4)
+
+
+def _first_value(record, section: bytes, processor: str, base: int) -> float | None:
+    """The first value of a numeric (integer, byte or float) parameter record."""
     offset = record.data_offset - base
+    endian = ">" if processor == "MIPS" else "<"
     if record.data_type == 2 and offset + 2 <= len(section):
-        return struct.unpack_from(endian + "h", section, offset)[0]
+        return float(struct.unpack_from(endian + "h", section, offset)[0])
     if record.data_type == 1 and offset + 1 <= len(section):
-        return struct.unpack_from("b", section, offset)[0]
+        return float(struct.unpack_from("b", section, offset)[0])
     if record.data_type == 4 and offset + 4 <= len(section):
-        value = struct.unpack_from(endian + "f", section, offset)[0]
-        return int(value) if value == value and abs(value) < 2**31 else -1
+        return float(_read_float(section[offset : offset + 4], processor))
     return None
 
 
-def _check_counts(records, section, endian, base, n_points, analog_per_frame) -> None:
-    """Counts the reader allocates from must agree with the header and be sane: POINT:USED
-    and ANALOG:USED against the header, ROTATION:USED and RATIO non-negative and small (a
-    corrupted count otherwise makes ezc3d allocate gigabytes and fail after minutes)."""
+def _scalar_values(records, section, processor, base) -> dict[tuple[str | None, str], float | None]:
+    """(GROUP, NAME) -> the first value of every scalar numeric parameter."""
     groups = {-r.group_id: r.name.upper() for r in records if r.group_id < 0}
     values = {}
     for record in records:
         if record.group_id > 0 and record.data_type != -1 and record.dimensions in ((), (1,)):
             key = (groups.get(record.group_id), record.name.upper())
-            values[key] = _first_int(record, section, endian, base)
-    used = values.get(("POINT", "USED"))
+            values[key] = _first_value(record, section, processor, base)
+    return values
+
+
+def _as_count(value: float | None) -> int | None:
+    """A count parameter as an int (-1 for a value that is not a finite, int-sized number)."""
+    if value is None:
+        return None
+    return int(value) if math.isfinite(value) and abs(value) < 2**31 else -1
+
+
+def _check_counts(values, n_points: int, analog_per_frame: int) -> None:
+    """Counts the reader allocates from must agree with the header and be sane: POINT:USED
+    and ANALOG:USED against the header, ROTATION:USED and RATIO non-negative and small (a
+    corrupted count otherwise makes ezc3d allocate gigabytes and fail after minutes)."""
+    used = _as_count(values.get(("POINT", "USED")))
     if used is not None and used != n_points:
         raise ComfusionError(
             f"corrupt C3D file: POINT:USED is {used} but the header counts {n_points} points"
         )
-    channels = values.get(("ANALOG", "USED"))
+    channels = _as_count(values.get(("ANALOG", "USED")))
     if channels is not None and (channels < 0 or (channels == 0) != (analog_per_frame == 0)):
         raise ComfusionError(
             f"corrupt C3D file: ANALOG:USED is {channels} but the header stores "
@@ -174,9 +218,62 @@ def _check_counts(records, section, endian, base, n_points, analog_per_frame) ->
             f"number of samples of ANALOG:USED = {channels} channels"
         )
     for name in ("USED", "RATIO"):
-        value = values.get(("ROTATION", name))
+        value = _as_count(values.get(("ROTATION", name)))
         if value is not None and not 0 <= value <= 10_000:
             raise ComfusionError(f"corrupt C3D file: ROTATION:{name} is {value}")
+
+
+def _check_stride(values, analog_per_frame: int, samples_per_frame: int) -> None:
+    """ezc3d steps through the data section with ANALOG:USED x int(ANALOG:RATE / POINT:RATE)
+    analog values per frame (when POINT:RATE >= 1 Hz; else the header's samples per frame):
+    when that differs from what the header stores, every frame after the first is misread (and
+    an absurd ratio makes ezc3d allocate for minutes). Refused before ezc3d reads anything."""
+    channels = _as_count(values.get(("ANALOG", "USED")))
+    point_rate = values.get(("POINT", "RATE"))
+    analog_rate = values.get(("ANALOG", "RATE"))
+    if not channels or point_rate is None or analog_rate is None:
+        return
+    if not (math.isfinite(point_rate) and point_rate >= 1):
+        return  # ezc3d keeps the header's samples per frame
+    ratio = analog_rate / point_rate
+    per_frame = int(ratio) if math.isfinite(ratio) and 0 <= ratio < 2**31 else None
+    if per_frame is None or channels * per_frame != analog_per_frame:
+        raise ComfusionError(
+            f"inconsistent analog layout: the header stores {samples_per_frame} analog samples "
+            f"per frame of {channels} channels but ANALOG:RATE / POINT:RATE is {analog_rate:g} / "
+            f"{point_rate:g} Hz = {ratio:g}, so ezc3d reads the frames with the wrong stride "
+            "(fix ANALOG:RATE to a whole multiple of POINT:RATE matching the header)"
+        )
+
+
+def _declared_frames(values, first_frame: int, last_frame: int) -> int | None:
+    """The frame count ezc3d reads: POINT:FRAMES when positive (it overrides the header), else
+    the header's span; None when neither tells (the 16-bit last frame wraps on long trials)."""
+    frames = values.get(("POINT", "FRAMES"))
+    if frames is not None and math.isfinite(frames) and 0 < frames < 2**31:
+        return int(frames)
+    span = last_frame - first_frame + 1
+    return span if first_frame >= 1 and span > 0 else None
+
+
+def _check_number_format(layout: C3DLayout, scale: float) -> None:
+    """The header's scale factor says float data (negative) or integer data; ezc3d follows it.
+    When the data section holds exactly (within its last block) the other format's frames and
+    not the declared format's, every value would be misread: refused with the cause."""
+    frames = layout.declared_frames
+    values_per_frame = 4 * layout.n_points + layout.analog_per_frame
+    if not frames or not values_per_frame:
+        return
+    available = layout.file_size - layout.data_offset
+    declared = frames * values_per_frame * (4 if layout.float_data else 2)
+    other = frames * values_per_frame * (2 if layout.float_data else 4)
+    if 0 <= available - other < _BLOCK and not 0 <= available - declared < _BLOCK:
+        said, held = ("float", "integer") if layout.float_data else ("integer", "float")
+        raise ComfusionError(
+            f"corrupt C3D header: its scale factor ({scale:g}) declares {said} data but the data "
+            f"section holds exactly {frames} frames of {held} data (ezc3d would misread every "
+            "value)"
+        )
 
 
 @dataclass(frozen=True)
@@ -188,6 +285,7 @@ class ParameterRecord:
     data_type: int  # -1 char, 1 byte, 2 int16, 4 float; 0 for groups
     dimensions: tuple[int, ...]
     data_offset: int  # file offset of the first value byte (of the description for groups)
+    end: int = 0  # file offset just after the record (its description)
 
 
 def parameter_records(section: bytes, endian: str = "<", base: int = 0):
@@ -230,15 +328,16 @@ def parameter_records(section: bytes, endian: str = "<", base: int = 0):
                     "corrupt C3D parameter section: a parameter's values run past its end"
                 )
             desc_end = data_end + 1 + section[data_end]
-            record = ParameterRecord(group_id, name, data_type, dims, base + dims_end)
+            data_offset = base + dims_end
+            data_type_kept = data_type
         else:  # a group: description only
             if body + 1 > end:
                 raise ComfusionError("corrupt C3D parameter section: a group runs past its end")
             desc_end = body + 1 + section[body]
-            record = ParameterRecord(group_id, name, 0, (), base + body)
+            data_offset, data_type_kept, dims = base + body, 0, ()
         if desc_end > end:
             raise ComfusionError("corrupt C3D parameter section: a description runs past its end")
-        yield record
+        yield ParameterRecord(group_id, name, data_type_kept, dims, data_offset, base + desc_end)
         if next_offset == 0:
             return
         next_pos = offset_pos + next_offset

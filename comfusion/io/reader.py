@@ -8,7 +8,12 @@ point parameters and of ezc3d's data layout.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import math
+import os
+import sys
+import tempfile
 import warnings
 from pathlib import Path
 
@@ -22,26 +27,146 @@ from .subject import subject_info
 from .trial import ForcePlate, Trial
 from .units import LENGTH_UNITS
 
-__all__ = ["read_trial"]
+__all__ = ["native_crash_report", "read_trial"]
 
 # POINT sub-groups that hold model outputs which are not positions (degrees, N, N·m, W, ...).
 _NON_POSITION_GROUPS = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "SCALARS", "REACTIONS")
 
 
-def _length_scale(params: dict, notes: list[str]) -> float:
+# A human body's markers lie a median 0.25-0.6 m from their median point in every frame, whatever
+# the lab (measured on every real and simulated trial, children included); a tenth or ten times
+# that is a length unit the data are not in.
+BODY_RADIUS_M = (0.07, 2.0)
+# Markers on a moving person move a median 0-3 m/s between frames (running); data misread with
+# the wrong stride or number format jump by metres from frame to frame.
+MARKER_SPEED_LIMIT_M_S = 15.0
+
+
+def _point_unit(params: dict) -> str | None:
+    """POINT:UNITS in lower case when it names a length unit we know, else None."""
     units = strings(params, "POINT", "UNITS")
     unit = units[0].lower() if units and units[0] else ""
-    if unit in LENGTH_UNITS:
-        return LENGTH_UNITS[unit]
-    notes.append(f"POINT:UNITS {unit or '(missing)'!r} is not a length unit we know; assumed mm")
-    return 1e-3
+    return unit if unit in LENGTH_UNITS else None
 
 
-def _declared_frames(layout) -> int | None:
-    """Frame count the raw header declares; None when it cannot be told (ezc3d rewrites
-    POINT:FRAMES to what it read, and the header's 16-bit last frame wraps on long trials)."""
-    span = layout.last_frame - layout.first_frame + 1
-    return span if layout.first_frame >= 1 and span > 0 else None
+def body_radius_m(points: np.ndarray) -> float | None:
+    """Median over frames of the median distance (m) of a frame's markers from their median
+    point (``points`` (n, k, 3) m, NaN gaps); None without a frame of three markers."""
+    seen = np.sum(np.isfinite(points[:, :, 0]), axis=1) >= 3
+    if not seen.any():
+        return None
+    frames = points[seen]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        centre = np.nanmedian(frames, axis=1, keepdims=True)
+        return float(np.nanmedian(np.nanmedian(np.linalg.norm(frames - centre, axis=2), axis=1)))
+
+
+def _fitting_units(radius_m: float, scale: float) -> list[str]:
+    """Length units in which the raw marker data would make a human-sized body."""
+    low, high = BODY_RADIUS_M
+    return [u for u, f in LENGTH_UNITS.items() if low <= radius_m / scale * f <= high]
+
+
+def _check_marker_cloud(points: np.ndarray, unit: str | None, rate_hz: float, notes: list[str]):
+    """The markers in m (n, k, 3) must make a human body (size from ``BODY_RADIUS_M``) moving at
+    human speeds. Returns the length scale to apply to ``points`` (1.0, or the mm -> m factor
+    when POINT:UNITS is missing and the data are plainly in m); raises ComfusionError when the
+    declared unit or the data section cannot be right."""
+    radius = body_radius_m(points)
+    if radius is None:
+        return 1.0
+    low, high = BODY_RADIUS_M
+    if not low <= radius <= high:
+        scale = LENGTH_UNITS[unit] if unit else LENGTH_UNITS["mm"]
+        fits = _fitting_units(radius, scale)
+        if unit is None and fits:
+            best = min(fits, key=lambda u: abs(np.log(radius / scale * LENGTH_UNITS[u] / 0.4)))
+            notes.append(
+                f"POINT:UNITS is missing or unknown; the markers make a human body in {best}: "
+                f"read as {best}"
+            )
+            return LENGTH_UNITS[best] / scale
+        declared = f"POINT:UNITS {unit!r}" if unit else "mm (POINT:UNITS is missing)"
+        hint = f" (in {' or '.join(fits)} they would: fix POINT:UNITS)" if fits else ""
+        raise ComfusionError(
+            f"the markers are not a human body in {declared}: they lie a median {radius:.3g} m "
+            f"from their centre, a person's lie {low:g}-{high:g} m{hint}"
+        )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        step = np.linalg.norm(np.diff(points, axis=0), axis=2) * rate_hz
+        speed = float(np.nanmedian(step)) if np.isfinite(step).any() else 0.0
+    if speed > MARKER_SPEED_LIMIT_M_S:
+        raise ComfusionError(
+            f"the markers jump a median {speed:.3g} m/s from frame to frame (a person's move "
+            f"below {MARKER_SPEED_LIMIT_M_S:g}): the data section is misread or POINT:RATE "
+            f"({rate_hz:g} Hz) is wrong"
+        )
+    return 1.0
+
+
+def _capture_stem(path: Path) -> str:
+    digest = hashlib.sha1(str(path.resolve()).encode()).hexdigest()[:16]
+    return f"comfusion-ezc3d-{digest}"
+
+
+@contextlib.contextmanager
+def _native_stderr(path: Path):
+    """Send what the C3D library writes to the process's stderr (file descriptor 2) into a file
+    while it reads ``path``; yields a list that receives the text afterwards. When the library
+    aborts the process (a C++ ``terminate called ...``), the file stays behind for
+    :func:`native_crash_report`, so that the text ends in the one-line error, not on stderr."""
+    capture = Path(tempfile.gettempdir()) / f"{_capture_stem(path)}-{os.getpid()}.stderr"
+    text: list[str] = []
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        handle = capture.open("w+b")
+    except OSError:  # no descriptor 2 or no temporary folder: read without the capture
+        yield text
+        return
+    try:
+        os.dup2(handle.fileno(), 2)
+        try:
+            yield text
+        finally:
+            os.dup2(saved, 2)
+            handle.seek(0)
+            text.append(" ".join(handle.read().decode("utf-8", "replace").split()))
+    finally:
+        os.close(saved)
+        handle.close()
+        capture.unlink(missing_ok=True)
+
+
+def native_crash_report(path: str | Path) -> str | None:
+    """What the C3D library wrote to stderr while reading ``path`` in a process that it then
+    killed (one line, None when nothing was left behind); the capture files are removed."""
+    found = sorted(Path(tempfile.gettempdir()).glob(_capture_stem(Path(path)) + "-*.stderr"))
+    texts = []
+    for capture in found:
+        with contextlib.suppress(OSError):
+            texts.append(" ".join(capture.read_text("utf-8", "replace").split()))
+            capture.unlink()
+    text = " ".join(t for t in texts if t)
+    return text[:500] or None
+
+
+def _read_c3d(path: Path):
+    """ezc3d's reading of the file, its stderr folded into the error (or a note)."""
+    import ezc3d  # deferred: the CLI's --help must not pay for it
+
+    with _native_stderr(path) as said:
+        try:
+            c3d = ezc3d.c3d(str(path))
+        except (RuntimeError, OSError, ValueError, IndexError) as error:
+            c3d, failure = None, str(error)
+    native = said[0] if said else ""
+    if c3d is None:
+        detail = failure + (f"; ezc3d: {native}" if native else "")
+        raise ComfusionError(f"not a readable C3D file ({detail})") from None
+    return c3d, native
 
 
 def read_trial(path: str | Path, *, read_plates: bool = True) -> Trial:
@@ -71,19 +196,16 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
     layout = check_c3d_layout(path)
     if layout.first_frame >= 1 and layout.last_frame == layout.first_frame - 1:
         raise ComfusionError("the trial has zero frames")
-    declared = _declared_frames(layout)
+    declared = layout.declared_frames
     if declared is not None and layout.bytes_per_frame and layout.frames_in_file() < declared:
         raise ComfusionError(
-            f"truncated C3D file: its header declares {declared} frames, its {layout.file_size} "
+            f"truncated C3D file: it declares {declared} frames, its {layout.file_size} "
             f"bytes hold {layout.frames_in_file()}"
         )
-    import ezc3d  # deferred: the CLI's --help must not pay for it
-
     notes: list[str] = []
-    try:
-        c3d = ezc3d.c3d(str(path))
-    except (RuntimeError, OSError, ValueError) as error:
-        raise ComfusionError(f"not a readable C3D file ({error})") from None
+    c3d, native = _read_c3d(path)
+    if native:
+        notes.append(f"ezc3d: {native}")
     params = c3d["parameters"]
     point_rate = first_number(params, "POINT", "RATE") or layout.point_rate_hz
     if not point_rate or point_rate <= 0 or not math.isfinite(point_rate):
@@ -92,8 +214,15 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
     n_points, n_frames = raw_points.shape[1], raw_points.shape[2]
     if n_frames == 0:
         raise ComfusionError("the trial has zero frames")
+    if declared is not None and layout.bytes_per_frame and n_frames < declared - 1:
+        # ezc3d stops at the end of the file: fewer frames than declared means another stride
+        raise ComfusionError(
+            f"inconsistent layout: ezc3d read {n_frames} of the {declared} frames the file "
+            "declares (the data section is not laid out as the header says)"
+        )
 
-    length_scale = _length_scale(params, notes)
+    unit = _point_unit(params)
+    length_scale = LENGTH_UNITS[unit] if unit else LENGTH_UNITS["mm"]
     labels = point_labels(params, n_points)
     non_positional = set()
     for group in _NON_POSITION_GROUPS:
@@ -105,6 +234,13 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
         gap = (residuals < 0) | np.all(xyz == 0, axis=0) | np.any(~np.isfinite(xyz), axis=0)
     points = np.transpose(xyz, (2, 1, 0)) * length_scale  # (n_frames, n_kept, 3)
     points[gap.T] = np.nan
+    correction = _check_marker_cloud(points, unit, point_rate, notes)
+    if correction != 1.0:
+        length_scale *= correction
+        points *= correction
+    elif unit is None:
+        named = [u.lower() for u in strings(params, "POINT", "UNITS")[:1] if u] or ["(missing)"]
+        notes.append(f"POINT:UNITS {named[0]!r} is not a length unit we know; assumed mm")
 
     analogs = np.asarray(c3d["data"]["analogs"])[0]  # (n_channels, n_samples), scaled by ezc3d
     n_channels, n_samples = analogs.shape

@@ -69,9 +69,10 @@ def contact_mask(force: np.ndarray, threshold_n: float = FLIGHT_THRESHOLD_N) -> 
         return np.linalg.norm(force, axis=1) >= threshold_n
 
 
-def point_in_plate(points: np.ndarray, corners: np.ndarray, up: np.ndarray, margin_m: float):
+def point_in_plate(points: np.ndarray, corners: np.ndarray, up: np.ndarray, margin_m):
     """(n,) bool: the vertical projection of ``points`` (n, 3) lies on a plate's top surface
-    (a convex quadrilateral ``corners`` (4, 3)) grown by ``margin_m`` on every side."""
+    (a convex quadrilateral ``corners`` (4, 3)) grown by ``margin_m`` (m, scalar or (n,)) on every
+    side."""
     # 2-D coordinates in the horizontal plane
     helper = np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0])
     e1 = np.cross(up, helper)

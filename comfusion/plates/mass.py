@@ -27,6 +27,7 @@ from ..io.trial import Trial
 from .signals import PlateSignals
 
 __all__ = [
+    "BODY_MASS_RANGE_KG",
     "IMPULSE_SOURCE",
     "MASS_TOLERANCE",
     "STANDING_MIN_S",
@@ -36,6 +37,9 @@ __all__ = [
     "resolve_mass",
 ]
 
+# A person's body mass, kg (exclusive bounds, as --mass checks them): a file's value outside is a
+# corrupted or mis-entered parameter and is not used.
+BODY_MASS_RANGE_KG = (1.0, 500.0)
 # Agreement expected between mass sources before a warning, fraction.
 MASS_TOLERANCE = 0.02
 # How the mass found from the trial's own vertical impulse is named.
@@ -182,11 +186,19 @@ def resolve_mass(
         sources.append(("--mass", given_kg))
     if static is not None:
         sources.append(static)
-    if trial.subject.body_mass_kg is not None:
-        sources.append((f"file {trial.subject.body_mass_source}", trial.subject.body_mass_kg))
+    notes: list[str] = []
+    in_file = trial.subject.body_mass_kg
+    if in_file is not None:
+        name = f"file {trial.subject.body_mass_source}"
+        if BODY_MASS_RANGE_KG[0] < in_file < BODY_MASS_RANGE_KG[1]:
+            sources.append((name, in_file))
+        else:
+            message = f"the body mass in the {name} ({in_file:g} kg) is not a person's: not used"
+            notes.append(message)
+            if not quiet:
+                warnings.warn(f"{trial.path}: {message}", DataWarning, stacklevel=3)
     if from_impulse is not None and 10 < from_impulse < 500:
         sources.append((IMPULSE_SOURCE, from_impulse))
-    notes: list[str] = []
     if not sources:
         return None, None, notes
     chosen_name, chosen = sources[0]
