@@ -226,3 +226,66 @@ def test_segments_on_request_add_up_to_kin():
     weighted = np.einsum("nsk,s->nk", est.segment_com, est.segment_mass_kg) / est.mass_kg
     np.testing.assert_allclose(weighted, est.kin, atol=1e-9)
     assert run(path).segment_com is None
+
+
+# ----------------------------------------------------------------------------------------------
+# Support surfaces that are neither a plate nor the floor
+
+
+@pytest.fixture(scope="module")
+def standing_sim():
+    """Four seconds of quiet standing, each foot on its own plate."""
+    from comfusion.sim import SimulationConfig, simulate
+
+    return simulate(SimulationConfig(scenario="standing", duration_s=4.0, seed=5))
+
+
+def _on_a_box(sim, sides: str, tmp_path, height_m: float = 0.2):
+    """The trial with the feet of ``sides`` ("L", "LR") standing on a plate-less box: their
+    markers raised by ``height_m``, the plate that carried them moved 1 m aside and unloaded."""
+    import dataclasses
+
+    from comfusion.sim import write_simulation
+
+    markers = sim.markers.copy()
+    plates = list(sim.plates)
+    for side in sides:
+        feet = [sim.marker_labels.index(side + name) for name in ("HEE", "TOE", "ANK")]
+        heel = np.nanmean(sim.markers[:, feet[0], :2], axis=0)
+        markers[:, feet, 2] += height_m
+        carrying = min(
+            range(len(plates)),
+            key=lambda i: np.linalg.norm(plates[i].corners.mean(axis=0)[:2] - heel),
+        )
+        plates[carrying] = dataclasses.replace(
+            plates[carrying],
+            corners=plates[carrying].corners + np.array([1.0, 0.0, 0.0]),
+            signals=np.zeros_like(plates[carrying].signals),
+        )
+    moved = dataclasses.replace(sim, markers=markers, plates=tuple(plates))
+    return write_simulation(moved, tmp_path / f"box_{sides}.c3d")[0]
+
+
+def test_a_foot_on_an_unmeasured_step_makes_every_frame_incomplete_never_flight(
+    standing_sim, tmp_path
+):
+    """One foot on a plate, the other still on a box 20 cm high: the plates see half the body
+    weight. Every frame, the first and the last included, is wrench-incomplete (not flight), and
+    the estimate is kin there."""
+    est = run(_on_a_box(standing_sim, "L", tmp_path))
+    assert est.contact.all()  # the right foot's plate is loaded: contact, not flight
+    assert not est.wrench_complete.any()
+    assert not est.wrench_complete[0] and not est.wrench_complete[-1]
+    np.testing.assert_array_equal(est.com, est.kin)
+
+
+def test_standing_on_a_box_with_unloaded_plates_is_kinematic_with_a_warning(
+    standing_sim, tmp_path
+):
+    path = _on_a_box(standing_sim, "LR", tmp_path)
+    with pytest.warns(DataWarning, match="plates carry no load.*estimate is the kinematic CoM"):
+        est = estimate(path)
+    assert est.options.method == "kinematic" and not est.wrench_complete.any()
+    np.testing.assert_array_equal(est.com, est.kin)
+    with pytest.raises(ComfusionError, match=r"carry no load.*--require-plates"):
+        run(path, require_plates=True)

@@ -232,10 +232,14 @@ def process_task(task: Task) -> TaskResult:
 
 
 def _crashed(task: Task, detail: str) -> TaskResult:
+    from ..io.reader import native_crash_report  # what the C3D library said before it died
+
+    said = native_crash_report(task.trial)
     return TaskResult(
         file=str(task.trial),
         status="failed",
-        error=f"{task.trial}: the worker process died while reading it ({detail})",
+        error=f"{task.trial}: the worker process died while reading it ({detail})"
+        + (f"; the C3D library said: {said}" if said else ""),
     )
 
 

@@ -117,7 +117,10 @@ def _native_stderr(path: Path):
     while it reads ``path``; yields a list that receives the text afterwards. When the library
     aborts the process (a C++ ``terminate called ...``), the file stays behind for
     :func:`native_crash_report`, so that the text ends in the one-line error, not on stderr."""
-    capture = Path(tempfile.gettempdir()) / f"{_capture_stem(path)}-{os.getpid()}.stderr"
+    folder, stem = Path(tempfile.gettempdir()), _capture_stem(path)
+    for stale in folder.glob(stem + "-*.stderr"):  # left by an earlier crash on this trial
+        stale.unlink(missing_ok=True)
+    capture = folder / f"{stem}-{os.getpid()}.stderr"
     text: list[str] = []
     try:
         sys.stderr.flush()
@@ -149,7 +152,7 @@ def native_crash_report(path: str | Path) -> str | None:
         with contextlib.suppress(OSError):
             texts.append(" ".join(capture.read_text("utf-8", "replace").split()))
             capture.unlink()
-    text = " ".join(t for t in texts if t)
+    text = " ".join(dict.fromkeys(t for t in texts if t))
     return text[:500] or None
 
 

@@ -11,6 +11,7 @@ import warnings
 
 import numpy as np
 
+from .._shared.arrays import runs
 from ..io.trial import Trial
 from ..options import FLIGHT_THRESHOLD_N
 
@@ -105,18 +106,24 @@ def feet_off_plates(
     contact_height_m: float = 0.04,
     planted_speed_m_s: float = 0.4,
     margin_m: float = 0.03,
+    still_speed_m_s: float = 0.2,
+    still_s: float = 0.1,
 ) -> np.ndarray:
-    """(n,) bool: some foot is on the floor but not over any force plate.
+    """(n,) bool: some foot stands on something that is not a force plate.
 
     ``foot_points`` holds, per foot, an (n, k, 3) array of its markers (heel, toe, ankle...). A
     foot is on the floor while its lowest marker is within ``contact_height_m`` of the floor
     level, taken as the lowest height any foot marker reaches in the trial (markers sit a few cm
     above the sole, so the stance foot's lowest marker is that close to it), and moves vertically
     slower than ``planted_speed_m_s`` (a foot skimming the floor in swing is rising or falling;
-    the speed is taken over +-20 ms so that marker noise does not count). It is over a plate
-    when any of its markers projects onto a plate grown by ``margin_m``. A foot whose markers are
-    all missing counts as "could be on the floor": the estimator then falls back to kinematics,
-    the safe side.
+    the speed is taken over +-20 ms so that marker noise does not count). A foot also stands on
+    something — a stair landing, a box, a plate-less step — while one of its markers is still
+    (3-D speed below ``still_speed_m_s``) for at least ``still_s``, at any height: a foot in the
+    air is never that still for that long (at the apex of a jump for 0.04 s). Runs that touch the
+    trial's first or last frame count like any other, so the ends have no blind margin. A foot is
+    over a plate when any of its markers projects onto a plate grown by ``margin_m``. A foot whose
+    markers are all missing counts as "could be on the floor": the estimator then falls back to
+    kinematics, the safe side.
     """
     n = foot_points[0].shape[0] if foot_points else 0
     off = np.zeros(n, dtype=bool)
@@ -131,12 +138,30 @@ def feet_off_plates(
         with np.errstate(invalid="ignore"):
             low = (low_marker - floor < contact_height_m) & ~(speed > planted_speed_m_s)
         unknown = np.isnan(low_marker)
+        still = _standing_still(markers, rate_hz, half, still_speed_m_s, still_s)
         on_plate = np.zeros(n, dtype=bool)
         for corners in plate_corners:
             for k in range(markers.shape[1]):
                 on_plate |= point_in_plate(markers[:, k, :], corners, up, margin_m)
-        off |= (low | unknown) & ~on_plate
+        off |= (low | unknown | still) & ~on_plate
     return off
+
+
+def _standing_still(
+    markers: np.ndarray, rate_hz: float, half: int, speed_m_s: float, min_s: float
+) -> np.ndarray:
+    """(n,) bool: some marker of the foot (``markers`` (n, k, 3) m) — its point of contact —
+    moves slower than ``speed_m_s`` in 3-D (over +-``half`` frames, one-sided at the trial's
+    ends) throughout a run of at least ``min_s``."""
+    padded = np.pad(markers, ((half, half), (0, 0), (0, 0)), mode="edge")
+    step = np.linalg.norm(padded[2 * half :] - padded[: -2 * half], axis=2)  # (n, k)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # frames where the foot is all NaN
+        slow = np.nanmin(step, axis=1) * rate_hz / (2 * half) < speed_m_s
+    still = np.zeros(len(markers), dtype=bool)
+    for start, stop in runs(slow, max(2, round(min_s * rate_hz))):
+        still[start:stop] = True
+    return still
 
 
 def force_deficit(
