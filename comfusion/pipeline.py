@@ -40,6 +40,7 @@ from .plates.mass import (
     remove_force_offset,
     resolve_mass,
 )
+from .plates.plausibility import fused_departure, kin_outside_markers, markers_problem
 from .plates.signals import PlateSignals, plate_signals, usable_plate_signals
 from .plates.vertical import VerticalAxis
 
@@ -68,11 +69,13 @@ INCOMPLETE_DILATION_S = 0.03
 _UNRELIABLE_ENDS_S = 0.1
 # The vertical when neither the plates nor the markers can tell it.
 _ASSUMED_UP = VerticalAxis(2, 1, False, float("nan"))
-# The body model's CoM lies among its markers: this far outside their box it is wrong, m.
-KIN_MARKER_MARGIN_M = 0.3
-# The fused CoM departs from kin by a few cm at most (model bias, soft tissue); this much means
-# the wrench does not describe the body (wrong calibration, units or mass), m.
-MAX_FUSED_DEPARTURE_M = 0.15
+# The shortest trial every estimator fuses: the Kalman filters estimate their noise from 11
+# frames, the complementary filter's start fit needs 0.1 s.
+MIN_FUSION_FRAMES = 11
+MIN_FUSION_S = 0.1
+# Shorter than a gait cycle, the plates' low band (the central axis) is not averaged over a
+# stride: fused walking trials of 0.2-0.8 s came out 1-8 cm worse than kin on the simulations.
+SHORT_TRIAL_S = 1.0
 # The plates weigh the subject within a few % of the true mass (6 % at worst on the real trials);
 # a quarter off, the mass or the plates are wrong.
 MASS_CONFLICT = 0.25
@@ -445,7 +448,8 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     gets its kinematic CoM, recorded as ``kinematic``, and a one-line warning naming the cause;
     with ``require_plates`` that cause is the error instead."""
     notes: list[str] = list(trial.notes)
-    _require_markers(trial)
+    if (missing := markers_problem(trial)) is not None:
+        raise ComfusionError(missing)
     signals, marker_up, unusable = usable_plate_signals(trial, options.zero)
     if signals is not None and signals.left_out:
         _warn(trial, "force plates left out: " + "; ".join(signals.left_out), notes)
@@ -454,13 +458,21 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     up = signals.up if signals is not None else (marker_up or _ASSUMED_UP)
     body = kinematic_com(trial, options, up)
     notes += list(body.notes)
-    _check_kin_in_markers(trial, body.com)
+    if (wrong := kin_outside_markers(body.com, trial.points, trial.frame_numbers)) is not None:
+        raise ComfusionError(wrong)
     if signals is None:
         return _kinematic_only(trial, options, body, notes, up, unusable)
+    if options.method != "kinematic" and (short := _too_short_to_fuse(trial)) is not None:
+        return _kinematic_only(trial, options, body, notes, up, short)
     notes += list(signals.zeroing)
     kin = body.com
     fs = trial.point_rate_hz
-    state = contact_and_mass(trial, options, signals, kin)
+    try:
+        state = contact_and_mass(trial, options, signals, kin)
+    except ComfusionError as error:  # kinematics alone needs no mass
+        if options.method != "kinematic" or not error.cause.startswith("body mass unknown"):
+            raise
+        return _kinematic_only(trial, options, body, notes, up, error.cause)
     notes += list(state.notes)
     if state.conflict is not None:
         return _kinematic_only(trial, options, body, notes, up, state.conflict)
@@ -489,7 +501,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         fused = fuse(inputs, options)
         notes += list(fused.notes)
         com = hand_over(fused.com, inputs, options.mode == "causal")
-        departure = _departure(com, kin, fs)
+        departure = fused_departure(com, kin, fs)
         if departure is not None:
             return _kinematic_only(trial, options, body, notes, up, departure)
         crossovers = fused.crossovers_hz
@@ -498,6 +510,13 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
             components = {k: np.where(missing, np.nan, v) for k, v in fused.components.items()}
         if not inputs.usable.any():
             notes.append("the wrench is never complete: the estimate is the kinematic CoM")
+        elif trial.duration_s < SHORT_TRIAL_S:
+            _warn(
+                trial,
+                f"the trial lasts {trial.duration_s:.2f} s, less than a gait cycle: the plates' "
+                "low band is not averaged over a stride, the fused CoM can be a few cm off",
+                notes,
+            )
     return _estimate(
         trial,
         options,
@@ -519,56 +538,20 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     )
 
 
+def _too_short_to_fuse(trial: Trial) -> str | None:
+    """Why the trial is too short for the estimators (None when it is not)."""
+    if trial.n_frames >= MIN_FUSION_FRAMES and trial.duration_s >= MIN_FUSION_S:
+        return None
+    return (
+        f"the trial is too short to fuse ({trial.n_frames} frames, {trial.duration_s:.3g} s; "
+        f"the estimators need {MIN_FUSION_FRAMES} frames and {MIN_FUSION_S:g} s)"
+    )
+
+
 def _warn(trial: Trial, message: str, notes: list[str]) -> None:
     """A one-line DataWarning naming the trial, also kept in the run's notes."""
     notes.append(message)
     warnings.warn(f"{trial.path}: {message}", DataWarning, stacklevel=3)
-
-
-def _require_markers(trial: Trial) -> None:
-    """The CoM needs marker trajectories: refuse a trial without any, naming what it holds."""
-    if not trial.labels:
-        plates = f", {len(trial.plates)} force plates" if trial.plates else ""
-        raise ComfusionError(
-            f"no markers: the file holds analog channels only ({len(trial.analog_labels)} "
-            f"channels{plates}); the CoM needs marker trajectories"
-        )
-    if not np.isfinite(trial.points).any():
-        raise ComfusionError(f"no markers: none of the {len(trial.labels)} points has data")
-
-
-def _check_kin_in_markers(trial: Trial, kin: np.ndarray) -> None:
-    """The body model's CoM lies among the markers (their box in each frame, grown by
-    ``KIN_MARKER_MARGIN_M``); far outside it the joint centres are wrong: refused."""
-    seen = np.all(np.isfinite(kin), axis=1) & np.isfinite(trial.points[:, :, 0]).any(axis=1)
-    if not seen.any():
-        return
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        low = np.nanmin(trial.points[seen], axis=1)
-        high = np.nanmax(trial.points[seen], axis=1)
-    outside = np.linalg.norm(np.maximum(low - kin[seen], kin[seen] - high).clip(min=0), axis=1)
-    worst = int(np.argmax(outside))
-    if outside[worst] > KIN_MARKER_MARGIN_M:
-        frame = int(trial.frame_numbers[seen][worst])
-        raise ComfusionError(
-            f"the kinematic CoM lies {outside[worst]:.3g} m outside the markers (frame {frame}): "
-            "the body model's joint centres are wrong (subject measurements in another unit?)"
-        )
-
-
-def _departure(com: np.ndarray, kin: np.ndarray, fs: float) -> str | None:
-    """Why the fused CoM cannot be right: it leaves the kinematic CoM by more than
-    ``MAX_FUSED_DEPARTURE_M`` (the wrench does not describe this body); None when it stays."""
-    with np.errstate(invalid="ignore"):
-        distance = np.linalg.norm(com - kin, axis=1)
-    if not np.isfinite(distance).any() or np.nanmax(distance) <= MAX_FUSED_DEPARTURE_M:
-        return None
-    worst = int(np.nanargmax(distance))
-    return (
-        f"the fused CoM leaves the kinematic CoM by {distance[worst]:.3g} m at {worst / fs:.2f} s "
-        "(more than a wrench that describes this body allows)"
-    )
 
 
 def _kinematic_only(

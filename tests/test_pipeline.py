@@ -204,6 +204,53 @@ def test_real_trials_run_near_kin_or_say_why(name):
     assert np.all(np.isfinite(est.com[kin_ok]))
 
 
+_FP_TYPE3_SET = """
+name = "test-fp-type3-clusters"
+description = "the cluster labels of ezc3dtest_FP_Type3, for this test"
+model = "lower+hat"
+
+[rules]
+hip = ["harrington", "davis"]
+knee = "midpoint"
+ankle = "midpoint"
+hat = "pelvis"
+
+[landmarks]
+LASI = "LASIS"
+RASI = "RASIS"
+SACR = [["LPSIS", "RPSIS"]]
+LKNE = "LKL"
+RKNE = "RKL"
+LKNM = "LKM"
+RKNM = "RKM"
+LANK = "LAL"
+RANK = "RAL"
+LANM = "LAM"
+RANM = "RAM"
+LHEE = "LH"
+RHEE = "RH"
+LTOE = "LFM"
+RTOE = "RFM"
+"""
+
+
+@pytest.mark.parametrize("method", ["complementary", "masuya", "kinematic"])
+def test_real_two_frame_trial_is_its_kinematic_com(tmp_path, method):
+    """ezc3dtest_FP_Type3 holds 2 frames (8 ms): with a marker set for its labels, every method
+    writes the kinematic CoM (the fusing ones say why), never a traceback."""
+    path = shared_file("ezc3dtest_FP_Type3.c3d")
+    markerset = tmp_path / "clusters.toml"
+    markerset.write_text(_FP_TYPE3_SET)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DataWarning)
+        est = estimate(path, Options(method=method, markerset=str(markerset)))
+    assert est.n_frames == 2 and est.options.method == "kinematic"
+    assert np.isfinite(est.kin).all()
+    np.testing.assert_array_equal(est.com, est.kin)
+    short = [w for w in caught if "too short to fuse (2 frames" in str(w.message)]
+    assert len(short) == (0 if method == "kinematic" else 1)
+
+
 def test_real_jump_mid_flight_acceleration():
     path = shared_file("c3dorg_mac_sample_jump2.c3d")
     est = run(path)

@@ -426,3 +426,39 @@ def test_trial_starting_in_flight_finds_the_body_mass_itself(flight_start):
     assert result.mass_kg == pytest.approx(sim.config.body_mass_kg, rel=0.02)
     assert np.all(np.isfinite(result.com))
     assert np.linalg.norm(result.com - result.kin, axis=1).max() < 0.04
+
+
+# ----------------------------------------------------------------------------------------------
+# Degenerate lengths and rates
+
+
+@pytest.mark.parametrize("frames", [1, 2, 3, 5, 10])
+@pytest.mark.parametrize("method", ["complementary", "kalman", "masuya"])
+def test_a_trial_too_short_to_fuse_is_its_kinematic_com_with_a_warning(
+    walk, tmp_path_factory, frames, method
+):
+    path = _write(_retime(walk, np.arange(frames)), tmp_path_factory.mktemp("short") / "s.c3d")
+    with pytest.warns(DataWarning, match=rf"too short to fuse \({frames} frames"):
+        est = estimate(path, Options(method=method))
+    assert est.n_frames == frames and est.options.method == "kinematic"
+    np.testing.assert_array_equal(est.com, est.kin)
+    assert np.isfinite(est.kin).all()
+
+
+def test_a_trial_shorter_than_a_gait_cycle_is_fused_with_a_note(walk, tmp_path):
+    path = _write(_retime(walk, np.arange(50)), tmp_path / "half_second.c3d")
+    with pytest.warns(DataWarning, match=r"lasts 0.50 s, less than a gait cycle"):
+        est = estimate(path)
+    assert est.options.method == "complementary" and est.wrench_complete.any()
+    assert np.nanmax(np.abs(est.com - est.kin)) < 0.1
+
+
+def test_a_25_hz_capture_is_fused(tmp_path):
+    sim = simulate(SimulationConfig(duration_s=4.0, seed=8, point_rate_hz=25.0))
+    path = _write(sim, tmp_path / "slow.c3d")
+    est = _quiet_estimate(path)
+    assert est.point_rate_hz == 25.0 and est.options.method == "complementary"
+    truth = sim.com[:: sim.ratio][: est.n_frames]
+    fused = np.sqrt(np.mean((est.com - truth)[:, :2] ** 2, axis=0))
+    kin = np.sqrt(np.mean((est.kin - truth)[:, :2] ** 2, axis=0))
+    assert np.all(fused < kin + 0.002)  # horizontally no worse than kin

@@ -1,4 +1,5 @@
-"""Is a plate's description and reading possible for a person walking in the markers' volume?
+"""Is what a trial says possible for a person in the markers' volume: its plates' descriptions
+and readings, and the CoM estimates built from them?
 
 A corrupted FORCE_PLATFORM or ANALOG parameter does not stop the reading: it makes a plate report
 forces of 1e22 N, a centre of pressure 40 m off its surface, or a surface 1e10 m away. Each check
@@ -14,16 +15,23 @@ saturated ones):
   normal load, where the plate is loaded; a plate with more than ``BAD_FRACTION`` of its loaded
   samples impossible is left out whole (its calibration, channel units or ORIGIN are wrong).
 
-Inputs: ``ForcePlate`` records (m, lab frame), ``PlateWrench`` (N, N·m, analog rate) and the
-markers (n, k, 3) m. Plain numpy; nothing reads files.
+And of the estimates (each a one-line cause, or None): :func:`markers_problem` (no marker
+data at all), :func:`kin_outside_markers` (the body model's CoM far outside the markers: wrong
+joint centres), :func:`fused_departure` (a fused CoM that leaves the kinematic one by more than
+a wrench describing this body allows).
+
+Inputs: ``ForcePlate`` records (m, lab frame), ``PlateWrench`` (N, N·m, analog rate), the
+markers (n, k, 3) m and CoM trajectories (n, 3) m. Plain numpy; nothing reads files.
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from ..errors import ComfusionError
-from ..io.trial import ForcePlate
+from ..io.trial import ForcePlate, Trial
 from .masks import point_in_plate
 from .wrench import PlateWrench, plate_axes
 
@@ -32,10 +40,15 @@ __all__ = [
     "COP_MARGIN_M",
     "FORCE_LIMIT_N",
     "FRICTION_LIMIT",
+    "KIN_MARKER_MARGIN_M",
     "MARKER_MARGIN_M",
+    "MAX_FUSED_DEPARTURE_M",
     "PLATE_EDGE_M",
+    "fused_departure",
     "implausible_samples",
+    "kin_outside_markers",
     "markers_box",
+    "markers_problem",
     "plate_geometry_problem",
 ]
 
@@ -56,6 +69,12 @@ LOADED_N = 100.0
 FRICTION_LIMIT = 1.5
 # A plate with more of its loaded samples impossible than this is left out whole.
 BAD_FRACTION = 0.2
+# The body model's CoM lies among its markers: this far outside their box in a frame, it is
+# wrong (m).
+KIN_MARKER_MARGIN_M = 0.3
+# The fused CoM departs from kin by a few cm at most (model bias, soft tissue: 34 mm at worst on
+# the real trials); this much means the wrench does not describe the body (m).
+MAX_FUSED_DEPARTURE_M = 0.15
 
 
 def markers_box(points: np.ndarray) -> np.ndarray | None:
@@ -144,3 +163,51 @@ def _off_surface(cop: np.ndarray, corners: np.ndarray, normal: np.ndarray, margi
         known = np.all(np.isfinite(cop), axis=1)
         inside = point_in_plate(np.where(known[:, None], cop, 0.0), corners, normal, margin)
     return known & ~inside
+
+
+def markers_problem(trial: Trial) -> str | None:
+    """Why a trial has no marker data to build a CoM from (None when it has some)."""
+    if not trial.labels:
+        plates = f", {len(trial.plates)} force plates" if trial.plates else ""
+        return (
+            f"no markers: the file holds analog channels only ({len(trial.analog_labels)} "
+            f"channels{plates}); the CoM needs marker trajectories"
+        )
+    if not np.isfinite(trial.points).any():
+        return f"no markers: none of the {len(trial.labels)} points has data"
+    return None
+
+
+def kin_outside_markers(kin: np.ndarray, points: np.ndarray, frames: np.ndarray) -> str | None:
+    """Why the body model's CoM ``kin`` (n, 3) m cannot be right: it lies more than
+    ``KIN_MARKER_MARGIN_M`` outside the box of a frame's markers ``points`` (n, k, 3) m
+    (``frames``: the C3D frame numbers, for the message); None when it stays among them."""
+    seen = np.all(np.isfinite(kin), axis=1) & np.isfinite(points[:, :, 0]).any(axis=1)
+    if not seen.any():
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        low, high = np.nanmin(points[seen], axis=1), np.nanmax(points[seen], axis=1)
+    outside = np.linalg.norm(np.maximum(low - kin[seen], kin[seen] - high).clip(min=0), axis=1)
+    worst = int(np.argmax(outside))
+    if outside[worst] <= KIN_MARKER_MARGIN_M:
+        return None
+    return (
+        f"the kinematic CoM lies {outside[worst]:.3g} m outside the markers (frame "
+        f"{int(frames[seen][worst])}): the body model's joint centres are wrong (subject "
+        "measurements in another unit?)"
+    )
+
+
+def fused_departure(com: np.ndarray, kin: np.ndarray, fs: float) -> str | None:
+    """Why the fused CoM (n, 3) m cannot be right: it leaves the kinematic CoM by more than
+    ``MAX_FUSED_DEPARTURE_M`` (``fs`` Hz, for the message); None when it stays near it."""
+    with np.errstate(invalid="ignore"):
+        distance = np.linalg.norm(com - kin, axis=1)
+    if not np.isfinite(distance).any() or np.nanmax(distance) <= MAX_FUSED_DEPARTURE_M:
+        return None
+    worst = int(np.nanargmax(distance))
+    return (
+        f"the fused CoM leaves the kinematic CoM by {distance[worst]:.3g} m at {worst / fs:.2f} s "
+        "(more than a wrench that describes this body allows)"
+    )
