@@ -326,9 +326,7 @@ def test_a_foot_on_an_unmeasured_step_makes_every_frame_incomplete_never_flight(
     np.testing.assert_array_equal(est.com, est.kin)
 
 
-def test_standing_on_a_box_with_unloaded_plates_is_kinematic_with_a_warning(
-    standing_sim, tmp_path
-):
+def test_standing_on_a_box_with_unloaded_plates_is_kinematic_with_a_warning(standing_sim, tmp_path):
     path = _on_a_box(standing_sim, "LR", tmp_path)
     with pytest.warns(DataWarning, match="plates carry no load.*estimate is the kinematic CoM"):
         est = estimate(path)
@@ -336,3 +334,60 @@ def test_standing_on_a_box_with_unloaded_plates_is_kinematic_with_a_warning(
     np.testing.assert_array_equal(est.com, est.kin)
     with pytest.raises(ComfusionError, match=r"carry no load.*--require-plates"):
         run(path, require_plates=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# The vertical axis: the same trial in a lab rotated to Y-up
+
+# Lab Z-up -> Y-up: new y = old z, new z = -old y (a proper rotation about x).
+_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+def _rotated(sim, rotation: np.ndarray, plates: bool = True):
+    """The simulation in a rotated lab: markers and plate corners rotated (ORIGIN and the
+    channels are in plate axes, which turn with the corners)."""
+    import dataclasses
+
+    turned = tuple(dataclasses.replace(p, corners=p.corners @ rotation.T) for p in sim.plates)
+    return dataclasses.replace(
+        sim, markers=sim.markers @ rotation.T, plates=turned if plates else ()
+    )
+
+
+@pytest.mark.parametrize("scenario", ["treadmill-walk", "overground-walk"])
+@pytest.mark.parametrize("method", ["complementary", "masuya"])
+def test_a_lab_rotated_to_y_up_gives_the_rotated_com(tmp_path, scenario, method):
+    from comfusion.sim import SimulationConfig, simulate, write_simulation
+
+    sim = simulate(SimulationConfig(scenario=scenario, duration_s=6.0, seed=4))
+    z_up = write_simulation(sim, tmp_path / "z.c3d")[0]
+    y_up = write_simulation(_rotated(sim, _Y_UP), tmp_path / "y.c3d")[0]
+    a, b = run(z_up, method=method), run(y_up, method=method)
+    assert (a.vertical_axis.label, b.vertical_axis.label) == ("+z", "+y")
+    np.testing.assert_allclose(b.com, a.com @ _Y_UP.T, atol=1e-4)  # 0.1 mm
+    np.testing.assert_array_equal(b.wrench_complete, a.wrench_complete)
+
+
+def test_without_plates_the_vertical_comes_from_the_markers(tmp_path):
+    """No plates to tell gravity: the markers' long axis (feet at the bottom) is the vertical,
+    and the lower-body set's upright HAT follows it."""
+    from c3d_factory import write_c3d
+
+    from comfusion.io import read_trial
+
+    trial = read_trial(simulated("overground-walk", 6.0, seed=4)[0])
+    paths = []
+    for name, rotation in (("z", np.eye(3)), ("y", _Y_UP)):
+        paths.append(
+            write_c3d(
+                tmp_path / f"{name}.c3d",
+                labels=list(trial.labels),
+                points=trial.points @ rotation.T * 1000.0,
+                processing={"Bodymass": 75.0},
+            )
+        )
+    for markerset in (None, "plugin-gait-lowerbody"):
+        a, b = (run(p, markerset=markerset) for p in paths)
+        assert (a.vertical_axis.label, b.vertical_axis.label) == ("+z", "+y")
+        assert a.vertical_axis.detected and b.vertical_axis.detected
+        np.testing.assert_allclose(b.com, a.com @ _Y_UP.T, atol=1e-4)

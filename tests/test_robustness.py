@@ -462,3 +462,112 @@ def test_a_25_hz_capture_is_fused(tmp_path):
     fused = np.sqrt(np.mean((est.com - truth)[:, :2] ** 2, axis=0))
     kin = np.sqrt(np.mean((est.kin - truth)[:, :2] ** 2, axis=0))
     assert np.all(fused < kin + 0.002)  # horizontally no worse than kin
+
+
+# ----------------------------------------------------------------------------------------------
+# Nothing absurd is written: corrupted plate and subject parameters (the fuzz campaign's cases)
+
+
+@pytest.fixture(scope="module")
+def walk_file(walk, tmp_path_factory) -> Path:
+    return _write(walk, tmp_path_factory.mktemp("absurd") / "walk.c3d")
+
+
+def _patched(source: Path, folder: Path, group: str, name: str, values) -> Path:
+    path = folder / f"{group}_{name}_{values[0]:g}.c3d"
+    path.write_bytes(source.read_bytes())
+    patch_parameter(path, group, name, list(values))
+    return path
+
+
+def _estimate_warning(path: Path, options: Options | None = None):
+    """(estimate, the DataWarnings' messages)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DataWarning)
+        est = estimate(path, options)
+    return est, [str(w.message) for w in caught if issubclass(w.category, DataWarning)]
+
+
+def _near_kin(est, limit_m: float = 0.05) -> None:
+    assert np.all(np.isfinite(est.com[np.all(np.isfinite(est.kin), axis=1)]))
+    assert np.nanmax(np.linalg.norm(est.com - est.kin, axis=1)) < limit_m
+
+
+@pytest.mark.parametrize("z_mm", [1e9, 1e4])
+def test_an_absurd_plate_origin_leaves_that_plate_out(walk_file, tmp_path, z_mm):
+    path = _patched(walk_file, tmp_path, "FORCE_PLATFORM", "ORIGIN", [0.0, 0.0, z_mm])
+    est, said = _estimate_warning(path)
+    assert any(
+        "force plates left out: plate 1: FORCE_PLATFORM:ORIGIN puts the sensor" in m for m in said
+    )
+    assert est.options.method == "complementary"  # plate 2 still fuses where it sees every foot
+    _near_kin(est)
+
+
+@pytest.mark.parametrize(
+    "group, name, values, cause",
+    [
+        ("ANALOG", "GEN_SCALE", [1e20], "forces reach"),
+        ("ANALOG", "OFFSET", [-32768] * 12, "forces reach"),
+        ("FORCE_PLATFORM", "TYPE", [1, 1], "centre of pressure lies off the plate"),
+    ],
+    ids=["gen-scale-1e20", "offset-32768", "type-2-as-1"],
+)
+def test_impossible_plate_readings_leave_the_plates_out(
+    walk_file, tmp_path, group, name, values, cause
+):
+    path = _patched(walk_file, tmp_path, group, name, values)
+    est, said = _estimate_warning(path)
+    assert any("no force plate can be used" in m and cause in m for m in said), said
+    assert est.options.method == "kinematic"
+    np.testing.assert_array_equal(est.com, est.kin)
+    with pytest.raises(ComfusionError, match=cause):
+        _quiet_estimate(path, Options(require_plates=True))
+
+
+def test_moment_channels_labelled_nm_that_hold_n_mm_leave_the_plates_out(walk, tmp_path):
+    plates = tuple(dataclasses.replace(p, channel_units=("Nm",) * 6) for p in walk.plates)
+    path = _write(dataclasses.replace(walk, plates=plates), tmp_path / "units.c3d")
+    est, said = _estimate_warning(path)
+    assert any("centre of pressure lies off the plate" in m for m in said), said
+    np.testing.assert_array_equal(est.com, est.kin)
+
+
+def test_a_percent_of_analog_samples_at_minus_1e30_are_invalid_not_integrated(walk, tmp_path):
+    rng = np.random.default_rng(1)
+    signals = walk.plates[0].signals.copy()
+    signals[rng.random(signals.shape) < 0.01] = -1e30
+    plates = (dataclasses.replace(walk.plates[0], signals=signals), *walk.plates[1:])
+    path = _write(dataclasses.replace(walk, plates=plates), tmp_path / "spikes.c3d")
+    est = _quiet_estimate(path)
+    _near_kin(est)
+
+
+@pytest.mark.parametrize("mass_kg", [500.0, 1e6])
+def test_a_body_mass_no_person_has_is_not_used(walk_file, tmp_path, mass_kg):
+    path = _patched(walk_file, tmp_path, "PROCESSING", "Bodymass", [mass_kg])
+    est, said = _estimate_warning(path)
+    assert any(f"({mass_kg:g} kg) is not a person's: not used" in m for m in said)
+    assert est.mass_source == "trial vertical impulse"
+    assert est.mass_kg == pytest.approx(75.0, rel=0.03)
+    assert est.wrench_complete.mean() > 0.9  # the wrench is complete again, the fusion works
+    _near_kin(est)
+
+
+def test_a_body_mass_the_plates_contradict_makes_the_estimate_kinematic(walk_file, tmp_path):
+    path = _patched(walk_file, tmp_path, "PROCESSING", "Bodymass", [150.0])
+    est, said = _estimate_warning(path)
+    assert any("the body mass (150 kg" in m and "plates' weighing" in m for m in said), said
+    assert est.options.method == "kinematic"
+    np.testing.assert_array_equal(est.com, est.kin)
+
+
+def test_plates_in_another_frame_than_the_markers_are_not_used(walk, tmp_path):
+    """Corners rotated to Y-up while the markers stay Z-up: gravity on the plates is +y, the
+    body's long axis +z."""
+    turn = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    plates = tuple(dataclasses.replace(p, corners=p.corners @ turn.T) for p in walk.plates)
+    path = _write(dataclasses.replace(walk, plates=plates), tmp_path / "frames.c3d")
+    est, said = _estimate_warning(path)
+    assert any("plates' vertical (gravity, +y) is not the markers' (+z" in m for m in said), said
+    assert est.options.method == "kinematic" and est.vertical_axis.label == "+z"
