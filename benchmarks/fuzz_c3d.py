@@ -41,9 +41,93 @@ def corpus() -> list[Path]:
     return files
 
 
-def run_batch(cases: list[tuple[str, bytes]], good: Path, jobs: int, folder: Path, limit: float):
-    """Write the cases and the good trial into ``folder``, run them, check every rule; returns
-    (records by file name, list of rule violations)."""
+# Lines comfusion itself writes to stderr (with --quiet: failures, warnings and the summary).
+_OWN_LINES = ("comfusion: ", "FAILED ", "  failed: ", "done ", "skipped ")
+# A done output's CoM must lie within the markers' bounding box grown by this, m.
+BOX_MARGIN_M = 0.5
+
+
+def markers_box(path: Path) -> np.ndarray | None:
+    """(2, 3) m: the bounding box of every marker comfusion reads from ``path`` (None when it
+    cannot read it or there are none)."""
+    import warnings
+
+    from comfusion.errors import ComfusionError
+    from comfusion.io import read_trial
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            points = read_trial(path).points
+    except ComfusionError:
+        return None
+    finite = points[np.all(np.isfinite(points), axis=-1)]
+    return np.stack([finite.min(axis=0), finite.max(axis=0)]) if len(finite) else None
+
+
+def read_com(csv: Path) -> dict[int, np.ndarray]:
+    """C3D frame number -> the output's CoM (m) of one result CSV."""
+    table = np.genfromtxt(csv, delimiter=",", names=True)
+    table = np.atleast_1d(table)
+    com = np.column_stack([table["com_x"], table["com_y"], table["com_z"]])
+    return {int(f): c for f, c in zip(table["frame"], com, strict=True)}
+
+
+def _outside(com: np.ndarray, box: np.ndarray | None) -> bool:
+    if box is None:
+        return False
+    finite = com[np.all(np.isfinite(com), axis=1)]
+    return bool(np.any(finite < box[0] - BOX_MARGIN_M) or np.any(finite > box[1] + BOX_MARGIN_M))
+
+
+def check_done(name: str, csv: Path, case: Path, base: tuple | None, stats) -> list[str]:
+    """The rule on a done output (its CoM inside its own markers' box) and the counts against
+    the unmutated base file (``base``: its box and CoM by frame)."""
+    com_by_frame = read_com(csv)
+    com = np.array(list(com_by_frame.values())).reshape(-1, 3)
+    problems = []
+    if _outside(com, markers_box(case)):
+        problems.append(f"{name}: the CoM leaves its markers' box by more than {BOX_MARGIN_M} m")
+    if base is not None:
+        base_box, base_com = base
+        stats["done outside the base file's markers' box"] += _outside(com, base_box)
+        common = [f for f in com_by_frame if f in base_com]
+        if common:
+            gap = np.array([com_by_frame[f] - base_com[f] for f in common])
+            far = np.nanmax(np.abs(gap)) if np.isfinite(gap).any() else 0.0
+            stats["done > 5 cm from the base file's result"] += bool(far > 0.05)
+            stats["done > 0.5 m from the base file's result"] += bool(far > 0.5)
+    return problems
+
+
+def base_result(path: Path) -> tuple | None:
+    """The unmutated file's markers' box and its CoM by frame (None when it does not run)."""
+    import warnings
+
+    from comfusion.errors import ComfusionError
+    from comfusion.pipeline import estimate
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            est = estimate(path)
+    except ComfusionError:
+        return None
+    return markers_box(path), {int(f): c for f, c in zip(est.frame, est.com, strict=True)}
+
+
+def run_batch(
+    cases: list[tuple[str, bytes]],
+    good: Path,
+    jobs: int,
+    folder: Path,
+    limit: float,
+    bases: dict[str, tuple | None],
+    stats: collections.Counter,
+):
+    """Write the cases and the good trial into ``folder``, run them, check every rule (also on
+    each done output, against its case and its base file ``bases[name]``); returns (records by
+    file name, list of rule violations)."""
     inputs, out = folder / "in", folder / "out"
     inputs.mkdir()
     for name, data in cases:
@@ -61,6 +145,9 @@ def run_batch(cases: list[tuple[str, bytes]], good: Path, jobs: int, folder: Pat
         problems.append(f"exit status {done.returncode}: {done.stderr[-300:]}")
     if "Traceback" in done.stderr:
         problems.append("a traceback reached stderr")
+    foreign = [line for line in done.stderr.splitlines() if not line.startswith(_OWN_LINES)]
+    if foreign:
+        problems.append(f"{len(foreign)} foreign stderr lines, e.g. {foreign[0][:200]!r}")
     records = {}
     for line in log.read_text().splitlines() if log.exists() else []:
         record = json.loads(line)
@@ -74,12 +161,18 @@ def run_batch(cases: list[tuple[str, bytes]], good: Path, jobs: int, folder: Pat
             error = record["error"] or ""
             if name not in error or "\n" in error:
                 problems.append(f"{name}: error not one line naming the file: {error[:200]}")
+            if ": unexpected " in error:
+                problems.append(f"{name}: an internal exception: {error[:200]}")
     if list(out.rglob("*.part")):
         problems.append("partial outputs left behind")
     for csv in out.rglob("*.com.csv"):
         lines = csv.read_text().splitlines()
         if not lines or not lines[0].startswith("frame,time,com_x") or len(lines) < 2:
             problems.append(f"{csv.name}: invalid output")
+            continue
+        name = csv.name.removesuffix(".com.csv") + ".c3d"
+        if name != "good.c3d":
+            problems += check_done(name, csv, inputs / name, bases.get(name), stats)
     return records, problems
 
 
@@ -89,43 +182,60 @@ def main() -> int:
     parser.add_argument("--batch", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--semantic", type=float, default=0.5, help="fraction of semantic cases")
     args = parser.parse_args()
     files = corpus()
     good = next(p for p in files if p.parent.name == "sample_data")
+    base_results = {p.stem: base_result(p) for p in files}
     rng = np.random.default_rng(args.seed)
     outcomes: collections.Counter = collections.Counter()
     causes: collections.Counter = collections.Counter()
-    kinds: collections.Counter = collections.Counter()
+    by_kind: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
+    stats: collections.Counter = collections.Counter()
     violations = []
     slowest: list[tuple[float, str, str]] = []
     start = time.perf_counter()
     made = 0
     while made < args.cases:
         size = min(args.batch, args.cases - made)
-        cases = []
+        cases, kinds, bases = [], {}, {}
         for i in range(size):
             base = files[int(rng.integers(0, len(files)))]
-            kind, data = mutate(base.read_bytes(), rng)
-            cases.append((f"case{made + i:05d}_{base.stem}.c3d", data))
-            kinds[kind.split("+")[0]] += 1
+            kind, data = mutate(base.read_bytes(), rng, semantic=args.semantic)
+            name = f"case{made + i:05d}_{base.stem}.c3d"
+            cases.append((name, data))
+            kinds[name], bases[name] = kind.split("+")[0], base_results[base.stem]
         with tempfile.TemporaryDirectory(prefix="comfusion-fuzz-") as scratch:
-            records, problems = run_batch(cases, good, args.jobs, Path(scratch), 60 + 3 * size)
+            records, problems = run_batch(
+                cases, good, args.jobs, Path(scratch), 60 + 3 * size, bases, stats
+            )
         violations += problems
         for name, record in records.items():
             if name == "good.c3d":
                 continue
             outcomes[record["status"]] += 1
+            by_kind[kinds[name]][record["status"]] += 1
             if record["status"] == "failed":
                 cause = record["error"].split(": ", 1)[-1]
                 causes[re.sub(r"\b\d+(\.\d+)?(e[+-]?\d+)?\b", "N", cause)[:80]] += 1
+            elif record.get("method") == "kinematic":
+                by_kind[kinds[name]]["done, kinematic"] += 1
             slowest.append((record.get("seconds") or 0.0, name, record["status"]))
         made += size
         print(f"{made} cases, {time.perf_counter() - start:.0f} s", file=sys.stderr)
-    print(f"cases: {made} ({dict(kinds)}), seed {args.seed}")
+    print(f"cases: {made}, seed {args.seed}, semantic fraction {args.semantic:g}")
     print(f"outcomes: {dict(outcomes)}")
+    print("| mutation | cases | done | of which kinematic | failed |")
+    print("|---|---:|---:|---:|---:|")
+    for kind in sorted(by_kind):
+        row = by_kind[kind]
+        total = row["done"] + row["failed"]
+        print(f"| {kind} | {total} | {row['done']} | {row['done, kinematic']} | {row['failed']} |")
     print("most common failure causes:")
-    for cause, count in causes.most_common(15):
+    for cause, count in causes.most_common(20):
         print(f"  {count:5d}  {cause}")
+    for key in sorted(stats):
+        print(f"{key}: {stats[key]}")
     slowest.sort(reverse=True)
     print("slowest cases: " + ", ".join(f"{n} {t:.1f} s ({st})" for t, n, st in slowest[:5]))
     print(f"rule violations: {len(violations)}")

@@ -238,11 +238,17 @@ def _check_stride(values, analog_per_frame: int, samples_per_frame: int) -> None
     ratio = analog_rate / point_rate
     per_frame = int(ratio) if math.isfinite(ratio) and 0 <= ratio < 2**31 else None
     if per_frame is None or channels * per_frame != analog_per_frame:
+        rate_fits = samples_per_frame and channels * samples_per_frame == analog_per_frame
+        fix = (
+            "fix ANALOG:RATE to the header's samples per frame times POINT:RATE"
+            if rate_fits
+            else "ANALOG:USED does not match the channels the data section holds"
+        )
         raise ComfusionError(
-            f"inconsistent analog layout: the header stores {samples_per_frame} analog samples "
-            f"per frame of {channels} channels but ANALOG:RATE / POINT:RATE is {analog_rate:g} / "
-            f"{point_rate:g} Hz = {ratio:g}, so ezc3d reads the frames with the wrong stride "
-            "(fix ANALOG:RATE to a whole multiple of POINT:RATE matching the header)"
+            f"inconsistent analog layout: ezc3d would read ANALOG:USED x ANALOG:RATE / "
+            f"POINT:RATE = {channels} x {analog_rate:g} / {point_rate:g} Hz analog values per "
+            f"frame where the header stores {analog_per_frame} ({samples_per_frame} samples per "
+            f"frame), every frame with the wrong stride ({fix})"
         )
 
 

@@ -13,11 +13,20 @@ from ..errors import ComfusionError
 from ..io.trial import ForcePlate
 from .wrench import plate_frame_outputs
 
-__all__ = ["UNLOADED_FORCE_N", "detect_unloaded", "saturated_samples", "zero_plate"]
+__all__ = [
+    "UNLOADED_FORCE_N",
+    "UNLOADED_MOMENT_NM",
+    "detect_unloaded",
+    "saturated_samples",
+    "zero_plate",
+]
 
 # A plate counts as unloaded for zeroing while its |F| stays below this (N); real offsets are a
 # few tens of newtons at most, body weight is hundreds.
 UNLOADED_FORCE_N = 50.0
+# ... and its moment about the surface centre stays below what that force can make at the plate's
+# edge plus this (N·m; unloaded offsets are a few N·m).
+UNLOADED_MOMENT_NM = 50.0
 
 
 def detect_unloaded(
@@ -31,13 +40,17 @@ def detect_unloaded(
     """Runs of samples (start, stop) in which the plate carries no load.
 
     A sample is unloaded when the plate's raw |F| is below ``force_limit_n`` (offsets are far
-    smaller than any foot load); each run loses ``margin_s`` at both ends (the tails of a
-    foot-strike or toe-off) and is kept when at least ``min_duration_s`` long.
+    smaller than any foot load) and its moment about the surface centre is one such a force can
+    make (below ``force_limit_n`` x the half-diagonal plus ``UNLOADED_MOMENT_NM``: a spike on a
+    moment channel would otherwise poison the offsets); each run loses ``margin_s`` at both ends
+    (the tails of a foot-strike or toe-off) and is kept when at least ``min_duration_s`` long.
     """
-    force_p, _, _ = plate_frame_outputs(plate, plate.signals)
+    force_p, moment_p, _ = plate_frame_outputs(plate, plate.signals)
     magnitude = np.linalg.norm(force_p, axis=1)
-    with np.errstate(invalid="ignore"):
-        quiet = magnitude < force_limit_n
+    reach = np.linalg.norm(plate.corners - plate.corners.mean(axis=0), axis=1).max()
+    with np.errstate(invalid="ignore", over="ignore"):
+        turning = np.linalg.norm(moment_p, axis=1)
+        quiet = (magnitude < force_limit_n) & (turning < force_limit_n * reach + UNLOADED_MOMENT_NM)
     margin = round(margin_s * rate_hz)
     shortest = max(1, round(min_duration_s * rate_hz))
     found = []
