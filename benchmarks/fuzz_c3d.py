@@ -90,13 +90,16 @@ def check_done(name: str, csv: Path, case: Path, base: tuple | None, stats) -> l
         problems.append(f"{name}: the CoM leaves its markers' box by more than {BOX_MARGIN_M} m")
     if base is not None:
         base_box, base_com = base
-        stats["done outside the base file's markers' box"] += _outside(com, base_box)
+        if _outside(com, base_box):
+            stats["done outside the base file's markers' box"].append(name)
         common = [f for f in com_by_frame if f in base_com]
         if common:
             gap = np.array([com_by_frame[f] - base_com[f] for f in common])
             far = np.nanmax(np.abs(gap)) if np.isfinite(gap).any() else 0.0
-            stats["done > 5 cm from the base file's result"] += bool(far > 0.05)
-            stats["done > 0.5 m from the base file's result"] += bool(far > 0.5)
+            if far > 0.05:
+                stats["done > 5 cm from the base file's result"].append(f"{name} {far:.2g} m")
+            if far > 0.5:
+                stats["done > 0.5 m from the base file's result"].append(name)
     return problems
 
 
@@ -123,7 +126,7 @@ def run_batch(
     folder: Path,
     limit: float,
     bases: dict[str, tuple | None],
-    stats: collections.Counter,
+    stats: dict[str, list[str]],
 ):
     """Write the cases and the good trial into ``folder``, run them, check every rule (also on
     each done output, against its case and its base file ``bases[name]``); returns (records by
@@ -163,8 +166,9 @@ def run_batch(
                 problems.append(f"{name}: error not one line naming the file: {error[:200]}")
             if ": unexpected " in error:
                 problems.append(f"{name}: an internal exception: {error[:200]}")
-    if list(out.rglob("*.part")):
-        problems.append("partial outputs left behind")
+    partial = [p.name for p in out.rglob("*.part")]
+    if partial:
+        problems.append(f"partial outputs left behind: {', '.join(partial[:5])}")
     for csv in out.rglob("*.com.csv"):
         lines = csv.read_text().splitlines()
         if not lines or not lines[0].startswith("frame,time,com_x") or len(lines) < 2:
@@ -191,7 +195,7 @@ def main() -> int:
     outcomes: collections.Counter = collections.Counter()
     causes: collections.Counter = collections.Counter()
     by_kind: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
-    stats: collections.Counter = collections.Counter()
+    stats: dict[str, list[str]] = collections.defaultdict(list)
     violations = []
     slowest: list[tuple[float, str, str]] = []
     start = time.perf_counter()
@@ -217,7 +221,8 @@ def main() -> int:
             by_kind[kinds[name]][record["status"]] += 1
             if record["status"] == "failed":
                 cause = record["error"].split(": ", 1)[-1]
-                causes[re.sub(r"\b\d+(\.\d+)?(e[+-]?\d+)?\b", "N", cause)[:80]] += 1
+                short = re.sub(r"\b\d+(\.\d+)?(e[+-]?\d+)?\b", "N", cause)
+                causes[short if short.startswith("the worker") else short[:80]] += 1
             elif record.get("method") == "kinematic":
                 by_kind[kinds[name]]["done, kinematic"] += 1
             slowest.append((record.get("seconds") or 0.0, name, record["status"]))
@@ -234,8 +239,16 @@ def main() -> int:
     print("most common failure causes:")
     for cause, count in causes.most_common(20):
         print(f"  {count:5d}  {cause}")
-    for key in sorted(stats):
-        print(f"{key}: {stats[key]}")
+    for key in (
+        "done outside the base file's markers' box",
+        "done > 0.5 m from the base file's result",
+        "done > 5 cm from the base file's result",
+    ):
+        found = stats.get(key, [])
+        print(f"{key}: {len(found)}" + (f" ({', '.join(found[:8])})" if found else ""))
+    died = [c for c in causes if c.startswith("the worker process died")]
+    for cause in died:
+        print(f"worker deaths: {causes[cause]} x {cause}")
     slowest.sort(reverse=True)
     print("slowest cases: " + ", ".join(f"{n} {t:.1f} s ({st})" for t, n, st in slowest[:5]))
     print(f"rule violations: {len(violations)}")

@@ -13,9 +13,10 @@ from ..body.markersets import markerset_coverage
 from ..errors import ComfusionError
 from ..io import read_trial
 from ..options import FLIGHT_THRESHOLD_N
+from ..plates.masks import foot_markers
 from ..plates.mass import mass_from_standing
 from ..plates.signals import plate_signals
-from ..plates.vertical import vertical_axis
+from ..plates.vertical import markers_vertical, vertical_axis, verticals_disagree
 from ..plates.wrench import plate_wrench
 from ..plates.zeroing import detect_unloaded
 
@@ -58,15 +59,19 @@ def describe_trial(path: str) -> dict:
             }
         )
     axis = vertical_axis(sum(w.force for w in wrenches) if wrenches else None)
+    up_axis = _vertical(axis, markers_vertical(trial.points, foot_markers(trial)))
     # the mass a standing or treadmill trial shows (loaded nearly all the time), from the same
     # wrench and rule as `run --static` uses
     mass_from_plates = None
+    left_out: list[str] = []
     if wrenches:
         try:
             signals = plate_signals(trial)
-        except ComfusionError:
+        except ComfusionError as error:
             signals = None
+            left_out = [error.cause]
         if signals is not None:
+            left_out = list(signals.left_out)
             vertical = signals.force @ signals.up.unit
             with np.errstate(invalid="ignore"):
                 standing = np.mean(vertical > FLIGHT_THRESHOLD_N) > _STANDING_FRACTION
@@ -95,8 +100,8 @@ def describe_trial(path: str) -> dict:
         "analog_channels": len(trial.analog_labels),
         "plates": plates,
         "plate_error": trial.plate_error,
-        "vertical_axis": axis.label,
-        "vertical_axis_detected": axis.detected,
+        "plates_left_out": left_out,
+        **up_axis,
         "body_mass_kg": _finite_or_none(trial.subject.body_mass_kg, 3),
         "body_mass_source": trial.subject.body_mass_source,
         "mean_vertical_force_mass_kg": _finite_or_none(mass_from_plates, 3),
@@ -104,6 +109,30 @@ def describe_trial(path: str) -> dict:
         "measurements": {k: round(v, 6) for k, v in sorted(trial.subject.measurements.items())},
         "markersets": coverage,
         "notes": list(trial.notes),
+    }
+
+
+def _vertical(plates, markers) -> dict:
+    """The vertical a run would use — gravity on the plates, else the markers' long axis (feet at
+    the bottom), else +z assumed — where it came from, and the markers' own reading."""
+    if plates.detected:
+        chosen, source = plates, "plates"
+    elif markers is not None:
+        chosen, source = markers, "markers"
+    else:
+        chosen, source = plates, "assumed"
+    note = None
+    if verticals_disagree(plates, markers):
+        note = (
+            f"the plates' vertical (gravity, {plates.label}) is not the markers' "
+            f"({markers.label}): the plates are not in the markers' frame"
+        )
+    return {
+        "vertical_axis": chosen.label,
+        "vertical_axis_detected": chosen.detected,
+        "vertical_axis_source": source,
+        "vertical_axis_markers": markers.label if markers is not None else None,
+        "vertical_axis_note": note,
     }
 
 
@@ -128,10 +157,19 @@ def format_description(d: dict) -> str:
     )
     height = d["height_m"]
     lines.append("height      " + (f"{height:g} m" if height is not None else "not in the file"))
-    axis_note = "" if d["vertical_axis_detected"] else " (assumed: no plate load to detect it from)"
-    if d["vertical_axis_detected"] and d["vertical_axis"] != "+z":
-        axis_note = " (NOT +z: the lab's vertical was detected from gravity)"
+    source = d["vertical_axis_source"]
+    axis_note = {
+        "plates": " (from gravity on the plates)",
+        "markers": " (from the markers' long axis: the plates cannot tell it)",
+        "assumed": " (assumed: neither the plates nor the markers can tell it)",
+    }[source]
+    if source == "markers" and not d["vertical_axis_detected"]:
+        axis_note = " (the markers' long axis; its sign assumed: no foot markers)"
+    if d["vertical_axis"] != "+z" and source != "assumed":
+        axis_note = " NOT +z" + axis_note
     lines.append(f"vertical    {d['vertical_axis']}{axis_note}")
+    if d["vertical_axis_note"]:
+        lines.append(f"            {d['vertical_axis_note']}")
     if d["plates"]:
         lines.append(f"plates      {len(d['plates'])}")
         for p in d["plates"]:
@@ -148,6 +186,8 @@ def format_description(d: dict) -> str:
                 f"{offset}"
             )
             lines.append(f"    corners (m) {corners}")
+        for reason in d["plates_left_out"]:
+            lines.append(f"  left out: {reason}")
     elif d["plate_error"]:
         lines.append(f"plates      unusable: {d['plate_error']}")
     else:

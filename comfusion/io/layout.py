@@ -29,6 +29,7 @@ __all__ = ["C3DLayout", "ParameterRecord", "check_c3d_layout", "parameter_record
 
 _BLOCK = 512
 _PROCESSORS = {84: "Intel", 85: "DEC", 86: "MIPS"}
+_MAX_DIMENSIONS = 7  # of a parameter, by the C3D format
 
 
 @dataclass(frozen=True)
@@ -321,6 +322,11 @@ def parameter_records(section: bytes, endian: str = "<", base: int = 0):
                 raise ComfusionError(
                     f"corrupt C3D parameter section: parameter type {data_type} is not a C3D type"
                 )
+            if n_dims > _MAX_DIMENSIONS:  # ezc3d would loop over their product for minutes
+                raise ComfusionError(
+                    f"corrupt C3D parameter section: parameter {name!r} has {n_dims} dimensions "
+                    f"(a C3D parameter has at most {_MAX_DIMENSIONS})"
+                )
             dims_end = body + 2 + n_dims
             if dims_end > end:
                 raise ComfusionError("corrupt C3D parameter section: dimensions run past its end")
@@ -350,5 +356,10 @@ def parameter_records(section: bytes, endian: str = "<", base: int = 0):
         if next_pos <= pos or next_pos > end:
             raise ComfusionError(
                 "corrupt C3D parameter section: a record points outside the section"
+            )
+        if next_pos != desc_end:  # ezc3d refuses it too, after working through the rest
+            raise ComfusionError(
+                f"corrupt C3D parameter section: record {name!r} ends at byte {base + desc_end} "
+                f"but the next one starts at byte {base + next_pos}"
             )
         pos = next_pos

@@ -7,12 +7,13 @@ trajectories (n, k, 3) m, plate corners (4, 3) m.
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
 
 from .._shared.arrays import runs
-from ..io.trial import Trial
+from ..io.trial import Trial, strip_prefix
 from ..options import FLIGHT_THRESHOLD_N
 
 __all__ = [
@@ -50,15 +51,39 @@ FOOT_MARKERS = (
     "MTH5",
     "PHAL1",
     "PHAL5",
+    # Davis / BTS (``r heel``, ``r met``, ``r mall``) and ISB / IOR (``L_FCC``, ``L_FM1``...)
+    "MET",
+    "MALL",
+    "FCC",
+    "FM1",
+    "FM2",
+    "FM5",
+    "FAL",
 )
+
+
+def _bare(label: str) -> str:
+    """A label without its subject prefix, blanks, underscores, hyphens and dots, upper case."""
+    return re.sub(r"[\s_.\-]", "", strip_prefix(label)).upper()
 
 
 def foot_markers(trial: Trial) -> list[np.ndarray]:
     """Marker trajectories of each foot, (n, k, 3) m, from the usual heel/toe/forefoot labels
-    (``L``/``R`` + a name of ``FOOT_MARKERS``); feet without any such marker are left out."""
+    (``L``/``R`` + a name of ``FOOT_MARKERS``, matched as ``Trial.find`` does, else ignoring
+    case, blanks, underscores, hyphens and dots: ``r heel``, ``L_FCC``); feet without any such
+    marker are left out."""
+    bare = [_bare(label) for label in trial.labels]
+    gaps = trial.gap_fraction()
     feet = []
     for side in ("L", "R"):
-        indices = {trial.find(side + name) for name in FOOT_MARKERS} - {None}
+        indices = set()
+        for name in FOOT_MARKERS:
+            index = trial.find(side + name)
+            if index is None:
+                found = [i for i, b in enumerate(bare) if b == _bare(side + name)]
+                index = min(found, key=lambda i: gaps[i]) if found else None
+            if index is not None:
+                indices.add(index)
         if indices:
             feet.append(trial.points[:, sorted(indices), :])
     return feet
