@@ -29,7 +29,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(REPO / "tests"))
 
-from c3d_mutations import mutate  # noqa: E402
+from c3d_mutations import BOX_MARGIN_M, markers_box, mutate, outside_box, read_com  # noqa: E402
 
 SHARED = REPO.parent / "shared" / "data"
 SMALL_REAL = ("pyorerun_running_0002.c3d", "c3dorg_type4.c3d", "c3dorg_mac_sample_jump2.c3d")
@@ -43,41 +43,6 @@ def corpus() -> list[Path]:
 
 # Lines comfusion itself writes to stderr (with --quiet: failures, warnings and the summary).
 _OWN_LINES = ("comfusion: ", "FAILED ", "  failed: ", "done ", "skipped ")
-# A done output's CoM must lie within the markers' bounding box grown by this, m.
-BOX_MARGIN_M = 0.5
-
-
-def markers_box(path: Path) -> np.ndarray | None:
-    """(2, 3) m: the bounding box of every marker comfusion reads from ``path`` (None when it
-    cannot read it or there are none)."""
-    import warnings
-
-    from comfusion.errors import ComfusionError
-    from comfusion.io import read_trial
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            points = read_trial(path).points
-    except ComfusionError:
-        return None
-    finite = points[np.all(np.isfinite(points), axis=-1)]
-    return np.stack([finite.min(axis=0), finite.max(axis=0)]) if len(finite) else None
-
-
-def read_com(csv: Path) -> dict[int, np.ndarray]:
-    """C3D frame number -> the output's CoM (m) of one result CSV."""
-    table = np.genfromtxt(csv, delimiter=",", names=True)
-    table = np.atleast_1d(table)
-    com = np.column_stack([table["com_x"], table["com_y"], table["com_z"]])
-    return {int(f): c for f, c in zip(table["frame"], com, strict=True)}
-
-
-def _outside(com: np.ndarray, box: np.ndarray | None) -> bool:
-    if box is None:
-        return False
-    finite = com[np.all(np.isfinite(com), axis=1)]
-    return bool(np.any(finite < box[0] - BOX_MARGIN_M) or np.any(finite > box[1] + BOX_MARGIN_M))
 
 
 def check_done(name: str, csv: Path, case: Path, base: tuple | None, stats) -> list[str]:
@@ -86,11 +51,11 @@ def check_done(name: str, csv: Path, case: Path, base: tuple | None, stats) -> l
     com_by_frame = read_com(csv)
     com = np.array(list(com_by_frame.values())).reshape(-1, 3)
     problems = []
-    if _outside(com, markers_box(case)):
+    if outside_box(com, markers_box(case)):
         problems.append(f"{name}: the CoM leaves its markers' box by more than {BOX_MARGIN_M} m")
     if base is not None:
         base_box, base_com = base
-        if _outside(com, base_box):
+        if outside_box(com, base_box):
             stats["done outside the base file's markers' box"].append(name)
         common = [f for f in com_by_frame if f in base_com]
         if common:
@@ -194,6 +159,7 @@ def main() -> int:
     rng = np.random.default_rng(args.seed)
     outcomes: collections.Counter = collections.Counter()
     causes: collections.Counter = collections.Counter()
+    examples: dict[str, str] = {}  # a case of each failure cause
     by_kind: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     stats: dict[str, list[str]] = collections.defaultdict(list)
     violations = []
@@ -222,7 +188,9 @@ def main() -> int:
             if record["status"] == "failed":
                 cause = record["error"].split(": ", 1)[-1]
                 short = re.sub(r"\b\d+(\.\d+)?(e[+-]?\d+)?\b", "N", cause)
-                causes[short if short.startswith("the worker") else short[:80]] += 1
+                short = short if short.startswith("the worker") else short[:80]
+                causes[short] += 1
+                examples.setdefault(short, f"{name}, {kinds[name]}")
             elif record.get("method") == "kinematic":
                 by_kind[kinds[name]]["done, kinematic"] += 1
             slowest.append((record.get("seconds") or 0.0, name, record["status"]))
@@ -238,7 +206,7 @@ def main() -> int:
         print(f"| {kind} | {total} | {row['done']} | {row['done, kinematic']} | {row['failed']} |")
     print("most common failure causes:")
     for cause, count in causes.most_common(20):
-        print(f"  {count:5d}  {cause}")
+        print(f"  {count:5d}  {cause}  (e.g. {examples[cause]})")
     for key in (
         "done outside the base file's markers' box",
         "done > 0.5 m from the base file's result",
@@ -248,7 +216,7 @@ def main() -> int:
         print(f"{key}: {len(found)}" + (f" ({', '.join(found[:8])})" if found else ""))
     died = [c for c in causes if c.startswith("the worker process died")]
     for cause in died:
-        print(f"worker deaths: {causes[cause]} x {cause}")
+        print(f"worker deaths: {causes[cause]} x {cause} (e.g. {examples[cause]})")
     slowest.sort(reverse=True)
     print("slowest cases: " + ", ".join(f"{n} {t:.1f} s ({st})" for t, n, st in slowest[:5]))
     print(f"rule violations: {len(violations)}")

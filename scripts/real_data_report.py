@@ -11,6 +11,7 @@ and for trials with flight the mid-flight vertical acceleration error (% of g).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import warnings
 from pathlib import Path
 
@@ -34,15 +35,15 @@ def evaluate(path: Path, options: Options) -> dict:
     """The real-data numbers of one trial (raises ComfusionError when it cannot run)."""
     markerset = EXAMPLE_SETS.get(path.name)
     if markerset is not None and markerset.exists():
-        options = Options(**{**options.__dict__, "markerset": str(markerset)})
+        options = dataclasses.replace(options, markerset=str(markerset))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         est = estimate(path, options)
-    up = {"+x": 0, "+y": 1, "+z": 2, "-x": 0, "-y": 1, "-z": 2}[est.vertical_axis]
-    sign = -1.0 if est.vertical_axis.startswith("-") else 1.0
+    up, sign = est.vertical_axis.index, float(est.vertical_axis.sign)
     vertical = sign * est.grf[:, up]
     fs = est.point_rate_hz
     row = {"trial": path.name, "mass": est.mass_kg, "source": est.mass_source}
+    row["method"] = est.options.method  # "kinematic" when the plates could not be used
     for name in ("com", "kin"):
         height = sign * getattr(est, name)[:, up]
         row[f"{name}_corr"], row[f"{name}_rms"] = dynamic_consistency(
@@ -94,6 +95,9 @@ def main() -> None:
             print(f"| {path.name} | fails: {error.cause} |" + " |" * (len(names) + 2))
             continue
         first = rows["auto"]
+        if first["method"] == "kinematic":
+            print(f"| {path.name} | kinematic only: the plates cannot be used |" + " |" * 7)
+            continue
         cells = [f"{_fmt(r['com_corr'], '.3f')} ({_fmt(r['com_rms'])})" for r in rows.values()]
         flights = [_fmt(r["com_flight"], ".1f") for r in rows.values()]
         print(

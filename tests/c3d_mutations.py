@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -325,3 +326,44 @@ def mutate(data: bytes, rng: np.random.Generator, semantic: float = 0.0) -> tupl
         out = table[second](out, rng)
         name = f"{name}+{second}"
     return name, out
+
+
+# ----------------------------------------------------------------------------------------------
+# Checking what a fuzzed run wrote
+
+# A done output's CoM must lie within the markers' bounding box grown by this, m.
+BOX_MARGIN_M = 0.5
+
+
+def markers_box(path: Path) -> np.ndarray | None:
+    """(2, 3) m: the bounding box of every marker comfusion reads from ``path`` (None when it
+    cannot read it or there are none)."""
+    import warnings
+
+    from comfusion.errors import ComfusionError
+    from comfusion.io import read_trial
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            points = read_trial(path).points
+    except ComfusionError:
+        return None
+    finite = points[np.all(np.isfinite(points), axis=-1)]
+    return np.stack([finite.min(axis=0), finite.max(axis=0)]) if len(finite) else None
+
+
+def read_com(csv: Path) -> dict[int, np.ndarray]:
+    """C3D frame number -> the output's CoM (m) of one result CSV."""
+    table = np.genfromtxt(csv, delimiter=",", names=True)
+    table = np.atleast_1d(table)
+    com = np.column_stack([table["com_x"], table["com_y"], table["com_z"]])
+    return {int(f): c for f, c in zip(table["frame"], com, strict=True)}
+
+
+def outside_box(com: np.ndarray, box: np.ndarray | None) -> bool:
+    """Some finite CoM row (n, 3) m lies outside ``box`` (2, 3) m grown by ``BOX_MARGIN_M``."""
+    if box is None:
+        return False
+    finite = com[np.all(np.isfinite(com), axis=1)]
+    return bool(np.any(finite < box[0] - BOX_MARGIN_M) or np.any(finite > box[1] + BOX_MARGIN_M))

@@ -1,8 +1,10 @@
 """Fuzzed inputs: mutated real and simulated C3D files through ``comfusion run`` in one batch.
 
-Every case must end as "done" or as a one-line failure; the batch never hangs, never leaves a
-partial output and is never taken down (the good trial in the same batch is always written).
-A longer campaign with more cases: ``python benchmarks/fuzz_c3d.py --cases 2000``.
+Every case must end as "done" or as a one-line failure (never an internal exception); the batch
+never hangs, never leaves a partial output and is never taken down (the good trial in the same
+batch is always written); a done output's CoM lies inside its markers' box enlarged by 0.5 m.
+Half the cases are semantic mutations (wrong units, scales, plate parameters, body masses...).
+A longer campaign with more cases: ``python benchmarks/fuzz_c3d.py --cases 3000``.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from c3d_factory import write_c3d
-from c3d_mutations import mutate
+from c3d_mutations import markers_box, mutate, outside_box, read_com
 from conftest import SAMPLE_DATA, SHARED_DATA
 
 CASES = 40
@@ -51,7 +53,7 @@ def test_mutated_files_never_take_the_batch_down(tmp_path):
     kinds = {}
     for i in range(CASES):
         base = corpus[int(rng.integers(0, len(corpus)))]
-        kind, data = mutate(base.read_bytes(), rng)
+        kind, data = mutate(base.read_bytes(), rng, semantic=0.5)
         name = f"case{i:03d}_{base.stem}.c3d"
         (inputs / name).write_bytes(data)
         kinds[name] = kind
@@ -82,3 +84,7 @@ def test_mutated_files_never_take_the_batch_down(tmp_path):
         assert lines[0].startswith("frame,time,com_x") and len(lines) > 1
     written = {p.name.removesuffix(".com.csv") + ".c3d" for p in out.rglob("*.com.csv")}
     assert written == {n for n, r in by_file.items() if r["status"] == "done"}
+    assert not [r for r in records if ": unexpected " in (r["error"] or "")]
+    for name in written - {"good.c3d"}:
+        com = np.array(list(read_com(out / (name.removesuffix(".c3d") + ".com.csv")).values()))
+        assert not outside_box(com, markers_box(inputs / name)), (kinds[name], name)

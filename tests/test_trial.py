@@ -383,3 +383,14 @@ def test_real_vicon_metadata():
     assert trial.first_frame == 286 and trial.n_frames == 197
     assert "CentreOfMass" in trial.labels and "LKneeAngles" not in trial.labels
     assert trial.subject.measurements["LKneeWidth"] == pytest.approx(0.102)
+
+
+def test_a_marker_sample_that_jumps_away_and_back_is_a_gap(tmp_path):
+    points = _body_points(30)
+    points[12, 3] = [0.0, 0.0, 0.0001]  # a corrupted sample: the marker "at" the origin
+    points[20, 5, 0] += 2500.0  # 2.5 m away for one frame
+    path = write_c3d(tmp_path / "spike.c3d", labels=_labels(), points=points)
+    with pytest.warns(UserWarning, match="2 marker sample"):
+        trial = read_trial(path)
+    assert np.isnan(trial.points[12, 3]).all() and np.isnan(trial.points[20, 5]).all()
+    assert np.isfinite(trial.points).all(axis=2).sum() == 30 * 12 - 2

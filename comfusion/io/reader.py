@@ -42,6 +42,31 @@ BODY_RADIUS_M = (0.07, 2.0)
 MARKER_SPEED_LIMIT_M_S = 15.0
 
 
+# A marker sample that leaves both its neighbours faster than this while they agree with each
+# other (a corrupted value, a ghost) is a gap: no marker moves so, m/s (none does on the real
+# trials, at most 11 m/s).
+SPIKE_SPEED_M_S = 30.0
+
+
+def _drop_spikes(points: np.ndarray, rate_hz: float, notes: list[str]) -> None:
+    """Turn single-frame marker spikes of ``points`` (n, k, 3) m into gaps (NaN), in place."""
+    if len(points) < 3:
+        return
+    limit = SPIKE_SPEED_M_S / rate_hz
+    with np.errstate(invalid="ignore"):
+        into = np.linalg.norm(points[1:-1] - points[:-2], axis=2)
+        out_of = np.linalg.norm(points[2:] - points[1:-1], axis=2)
+        across = np.linalg.norm(points[2:] - points[:-2], axis=2)
+        spike = (into > limit) & (out_of > limit) & (across < limit)
+    if spike.any():
+        frames, markers = np.nonzero(spike)
+        points[frames + 1, markers] = np.nan
+        notes.append(
+            f"{len(frames)} marker sample(s) jump more than {limit:.2g} m away and back within a "
+            "frame (a corrupted value or a ghost): treated as gaps"
+        )
+
+
 def _point_unit(params: dict) -> str | None:
     """POINT:UNITS in lower case when it names a length unit we know, else None."""
     units = strings(params, "POINT", "UNITS")
@@ -237,6 +262,7 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
         gap = (residuals < 0) | np.all(xyz == 0, axis=0) | np.any(~np.isfinite(xyz), axis=0)
     points = np.transpose(xyz, (2, 1, 0)) * length_scale  # (n_frames, n_kept, 3)
     points[gap.T] = np.nan
+    _drop_spikes(points, point_rate, notes)
     correction = _check_marker_cloud(points, unit, point_rate, notes)
     if correction != 1.0:
         length_scale *= correction
