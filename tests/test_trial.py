@@ -394,3 +394,22 @@ def test_a_marker_sample_that_jumps_away_and_back_is_a_gap(tmp_path):
         trial = read_trial(path)
     assert np.isnan(trial.points[12, 3]).all() and np.isnan(trial.points[20, 5]).all()
     assert np.isfinite(trial.points).all(axis=2).sum() == 30 * 12 - 2
+
+
+def test_analog_scales_missing_for_some_channels_are_refused_before_ezc3d(tmp_path):
+    """ezc3d indexes ANALOG:SCALE for every channel without a bounds check (a crash, or garbage
+    scales): a renamed or short table is refused first."""
+    path = write_c3d(
+        tmp_path / "a.c3d", labels=_labels(), points=_body_points(), analogs=np.zeros((6, 500))
+    )
+    from c3d_mutations import _find
+
+    data = bytearray(path.read_bytes())
+    record = _find(bytes(data), "ANALOG", "SCALE")
+    # name, offset to the next record (2), type (1), dimension count (1), dimensions, values
+    at = record.data_offset - len(record.dimensions) - 4 - len(record.name)
+    assert data[at : at + 5] == b"SCALE"
+    data[at : at + 5] = b"SCALX"
+    path.write_bytes(bytes(data))
+    with pytest.raises(ComfusionError, match="ANALOG:SCALE holds 0 values for 6 channels"):
+        read_trial(path)

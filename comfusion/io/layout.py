@@ -134,6 +134,7 @@ def check_c3d_layout(path: str | Path) -> C3DLayout:
     values = _scalar_values(records, section, processor, param_offset)
     _check_counts(values, n_points, analog_per_frame)
     _check_stride(values, analog_per_frame, analog_samples_per_frame)
+    _check_scale_tables(records, values, n_points)
     scale = _read_float(head[12:16], processor)
     layout = C3DLayout(
         processor=processor,
@@ -222,6 +223,29 @@ def _check_counts(values, n_points: int, analog_per_frame: int) -> None:
         value = _as_count(values.get(("ROTATION", name)))
         if value is not None and not 0 <= value <= 10_000:
             raise ComfusionError(f"corrupt C3D file: ROTATION:{name} is {value}")
+
+
+def _check_scale_tables(records, values, n_points: int) -> None:
+    """ezc3d indexes ANALOG:SCALE and ANALOG:OFFSET (continued by SCALE2, OFFSET2...) for every
+    one of ANALOG:USED channels, and POINT:SCALE's first value, without bounds checks: a table
+    that is missing or too short makes it read outside its memory (a segmentation fault)."""
+    groups = {-r.group_id: r.name.upper() for r in records if r.group_id < 0}
+    counts: dict[tuple[str | None, str], int] = {}
+    for record in records:
+        if record.group_id > 0 and record.data_type in (1, 2, 4):
+            name = record.name.upper().rstrip("0123456789")
+            key = (groups.get(record.group_id), name)
+            size = math.prod(record.dimensions) if record.dimensions else 1
+            counts[key] = counts.get(key, 0) + size
+    channels = _as_count(values.get(("ANALOG", "USED"))) or 0
+    for name in ("SCALE", "OFFSET"):  # a missing one ezc3d creates empty
+        have = counts.get(("ANALOG", name), 0)
+        if channels > 0 and have < channels:
+            raise ComfusionError(
+                f"corrupt C3D file: ANALOG:{name} holds {have} values for {channels} channels"
+            )
+    if n_points and counts.get(("POINT", "SCALE")) == 0:
+        raise ComfusionError("corrupt C3D file: POINT:SCALE holds no value")
 
 
 def _check_stride(values, analog_per_frame: int, samples_per_frame: int) -> None:
