@@ -31,7 +31,13 @@ from .errors import ComfusionError, DataWarning
 from .io import Trial, read_trial
 from .options import Options
 from .plates.central_axis import central_axis_at_height
-from .plates.masks import contact_mask, feet_off_plates, foot_markers, force_deficit
+from .plates.masks import (
+    contact_mask,
+    feet_off_plates,
+    feet_still_off_plates,
+    foot_markers,
+    force_deficit,
+)
 from .plates.mass import (
     IMPULSE_SOURCE,
     STANDING_MIN_S,
@@ -182,8 +188,11 @@ def contact_and_mass(
 
     A foot off the plates is seen by its markers (``feet_off_plates``) or, when the markers
     missed it, as missing vertical force (plates < m (z''_kin + g) by a quarter of the body
-    weight). That second test needs the mass, and the mass — when no other source has it —
-    needs complete frames: two rounds settle both. Raises ComfusionError without any mass.
+    weight); a foot still off the plates at any height (``feet_still_off_plates``: a box, a
+    step) where the plates carry a quarter of the body weight less than m g, on every frame
+    including the trial's ends. Those tests need the mass, and the mass — when no other source
+    has it — needs complete frames: two rounds settle both. Raises ComfusionError without any
+    mass.
     """
     fs = trial.point_rate_hz
     up = signals.up.unit
@@ -192,9 +201,11 @@ def contact_and_mass(
     contact = contact_mask(signals.force, options.flight_threshold_n)
     feet = foot_markers(trial)
     n = trial.n_frames
-    off_plates = (
-        feet_off_plates(feet, list(signals.plate_corners), up, fs) if feet else np.zeros(n, bool)
-    )
+    corners = list(signals.plate_corners)
+    off_plates = feet_off_plates(feet, corners, up, fs) if feet else np.zeros(n, bool)
+    # a foot still off the plates (a box, a step) where the plates miss part of the weight:
+    # incomplete, on the trial's ends too (no kinematic acceleration needed)
+    still_off = feet_still_off_plates(feet, corners, up, fs) if feet else np.zeros(n, bool)
     complete = signals.valid & ~off_plates
     kin_up_acc = second_difference(lowpass(kin, fs), fs) @ up
     measured = lowpass(signals.force @ up, fs)
@@ -203,7 +214,7 @@ def contact_and_mass(
     unreliable[:ends] = True
     unreliable[len(unreliable) - ends :] = True
     static = static_mass(options)
-    candidate = complete.copy()
+    candidate = complete & ~still_off  # the plates weigh the subject where no foot may be elsewhere
     weighed = None  # the plates' own weighing of the subject (impulse over complete frames)
     for _ in range(2):
         guess = mass_from_impulse(signals, kin, candidate, fs)
@@ -215,6 +226,7 @@ def contact_and_mass(
             break
         expected = lowpass(mass * (kin_up_acc + GRAVITY), fs)
         deficit = force_deficit(measured, expected, mass * GRAVITY) & ~unreliable
+        deficit |= still_off & force_deficit(measured, mass * GRAVITY, mass * GRAVITY)
         candidate = complete & ~deficit
         candidate &= ~dilate(~candidate, round(INCOMPLETE_DILATION_S * fs))
     mass, source, notes = resolve_mass(

@@ -326,6 +326,30 @@ def test_a_foot_on_an_unmeasured_step_makes_every_frame_incomplete_never_flight(
     np.testing.assert_array_equal(est.com, est.kin)
 
 
+def test_a_foot_held_still_in_the_air_while_the_plates_carry_the_weight_is_complete(
+    standing_sim, tmp_path
+):
+    """One foot lifted 20 cm and held still beside the plates (single-leg stance) while the
+    plates still carry the whole weight: no other support, the wrench stays complete."""
+    import dataclasses
+
+    from comfusion.io import read_trial
+    from comfusion.pipeline import contact_and_mass, kinematic_com
+    from comfusion.plates import plate_signals
+    from comfusion.sim import write_simulation
+
+    markers = standing_sim.markers.copy()
+    left = [standing_sim.marker_labels.index("L" + name) for name in ("HEE", "TOE", "ANK")]
+    markers[:, left, 2] += 0.2
+    markers[:, left, 0] += 1.0  # not over a plate either
+    lifted = dataclasses.replace(standing_sim, markers=markers)
+    trial = read_trial(write_simulation(lifted, tmp_path / "lifted.c3d")[0])
+    signals = plate_signals(trial)
+    kin = kinematic_com(trial, Options(), signals.up).com
+    state = contact_and_mass(trial, Options(), signals, kin)
+    assert state.complete.mean() > 0.95 and state.conflict is None
+
+
 def test_standing_on_a_box_with_unloaded_plates_is_kinematic_with_a_warning(standing_sim, tmp_path):
     path = _on_a_box(standing_sim, "LR", tmp_path)
     with pytest.warns(DataWarning, match="plates carry no load.*estimate is the kinematic CoM"):

@@ -204,7 +204,7 @@ def test_markers_that_jump_metres_between_frames_are_refused(tmp_path):
     points = _body_points(60)
     points[::2] += 3000.0  # every other frame 3 m away: a misread data section
     path = write_c3d(tmp_path / "jump.c3d", labels=_labels(), points=points)
-    with pytest.raises(ComfusionError, match="markers jump a median"):
+    with pytest.raises(ComfusionError, match=r"marker samples jump .* the data section is misread"):
         read_trial(path)
 
 

@@ -12,6 +12,7 @@ from comfusion.plates import (
     central_axis_projection,
     contact_mask,
     feet_off_plates,
+    feet_still_off_plates,
     force_deficit,
     point_in_plate,
 )
@@ -104,3 +105,17 @@ def test_force_deficit():
     measured = np.array([700.0, 500.0, 300.0])
     expected = np.array([700.0, 700.0, 700.0])
     assert force_deficit(measured, expected, weight).tolist() == [False, True, True]
+
+
+def test_a_still_foot_off_the_plates_at_any_height_is_seen_to_the_trial_ends():
+    n = 100
+    plate = np.array([[0.5, -0.3, 0], [0, -0.3, 0], [0, 0.3, 0], [0.5, 0.3, 0]])
+    on_box = _foot(np.full(n, 1.5), np.full(n, 0.23))  # still, 20 cm up, beside the plate
+    assert feet_still_off_plates([on_box], [plate], UP, 100.0).all()
+    on_plate = _foot(np.full(n, 0.2), np.full(n, 0.23))  # still over the plate: it measures it
+    assert not feet_still_off_plates([on_plate], [plate], UP, 100.0).any()
+    t = np.arange(n) / 100
+    stepping = _foot(1.5 + 1.2 * t, 0.03 + 0.1 * np.sin(np.pi * t))  # a swing at 1.2 m/s
+    assert not feet_still_off_plates([stepping], [plate], UP, 100.0).any()
+    apex = _foot(np.full(n, 1.5), 0.5 - 4.9 * (t - 0.5) ** 2)  # ballistic: still for 0.04 s
+    assert not feet_still_off_plates([apex], [plate], UP, 100.0).any()

@@ -46,6 +46,8 @@ MARKER_SPEED_LIMIT_M_S = 15.0
 # other (a corrupted value, a ghost) is a gap: no marker moves so, m/s (none does on the real
 # trials, at most 11 m/s).
 SPIKE_SPEED_M_S = 30.0
+# ... and more of them than this share of the samples is not a few bad values but a misread file.
+SPIKE_SHARE_LIMIT = 0.01
 
 
 def _drop_spikes(points: np.ndarray, rate_hz: float, notes: list[str]) -> None:
@@ -59,6 +61,13 @@ def _drop_spikes(points: np.ndarray, rate_hz: float, notes: list[str]) -> None:
         across = np.linalg.norm(points[2:] - points[:-2], axis=2)
         spike = (into > limit) & (out_of > limit) & (across < limit)
     if spike.any():
+        share = spike.sum() / max(1, np.isfinite(points[:, :, 0]).sum())
+        if share > SPIKE_SHARE_LIMIT:
+            raise ComfusionError(
+                f"{100 * share:.3g} % of the marker samples jump more than {limit:.2g} m away "
+                "and back within a frame: the data section is misread or POINT:RATE "
+                f"({rate_hz:g} Hz) is wrong"
+            )
         frames, markers = np.nonzero(spike)
         points[frames + 1, markers] = np.nan
         notes.append(

@@ -13,7 +13,14 @@ sources, force offsets of never-unloaded plates). Imports ``comfusion.io`` types
 """
 
 from .central_axis import central_axis_at_height, central_axis_point, central_axis_projection
-from .masks import contact_mask, feet_off_plates, foot_markers, force_deficit, point_in_plate
+from .masks import (
+    contact_mask,
+    feet_off_plates,
+    feet_still_off_plates,
+    foot_markers,
+    force_deficit,
+    point_in_plate,
+)
 from .mass import mass_from_impulse, mass_from_standing, remove_force_offset, resolve_mass
 from .plausibility import implausible_samples, markers_box, plate_geometry_problem
 from .resample import resample_to_points
@@ -45,6 +52,7 @@ __all__ = [
     "cop_on_loaded_plates",
     "detect_unloaded",
     "feet_off_plates",
+    "feet_still_off_plates",
     "foot_markers",
     "force_deficit",
     "implausible_samples",

@@ -19,6 +19,7 @@ from ..options import FLIGHT_THRESHOLD_N
 __all__ = [
     "contact_mask",
     "feet_off_plates",
+    "feet_still_off_plates",
     "foot_markers",
     "force_deficit",
     "point_in_plate",
@@ -131,24 +132,18 @@ def feet_off_plates(
     contact_height_m: float = 0.04,
     planted_speed_m_s: float = 0.4,
     margin_m: float = 0.03,
-    still_speed_m_s: float = 0.2,
-    still_s: float = 0.1,
 ) -> np.ndarray:
-    """(n,) bool: some foot stands on something that is not a force plate.
+    """(n,) bool: some foot is on the floor but not over any force plate.
 
     ``foot_points`` holds, per foot, an (n, k, 3) array of its markers (heel, toe, ankle...). A
     foot is on the floor while its lowest marker is within ``contact_height_m`` of the floor
     level, taken as the lowest height any foot marker reaches in the trial (markers sit a few cm
     above the sole, so the stance foot's lowest marker is that close to it), and moves vertically
     slower than ``planted_speed_m_s`` (a foot skimming the floor in swing is rising or falling;
-    the speed is taken over +-20 ms so that marker noise does not count). A foot also stands on
-    something — a stair landing, a box, a plate-less step — while one of its markers is still
-    (3-D speed below ``still_speed_m_s``) for at least ``still_s``, at any height: a foot in the
-    air is never that still for that long (at the apex of a jump for 0.04 s). Runs that touch the
-    trial's first or last frame count like any other, so the ends have no blind margin. A foot is
-    over a plate when any of its markers projects onto a plate grown by ``margin_m``. A foot whose
-    markers are all missing counts as "could be on the floor": the estimator then falls back to
-    kinematics, the safe side.
+    the speed is taken over +-20 ms so that marker noise does not count). It is over a plate
+    when any of its markers projects onto a plate grown by ``margin_m``. A foot whose markers are
+    all missing counts as "could be on the floor": the estimator then falls back to kinematics,
+    the safe side.
     """
     n = foot_points[0].shape[0] if foot_points else 0
     off = np.zeros(n, dtype=bool)
@@ -163,13 +158,45 @@ def feet_off_plates(
         with np.errstate(invalid="ignore"):
             low = (low_marker - floor < contact_height_m) & ~(speed > planted_speed_m_s)
         unknown = np.isnan(low_marker)
-        still = _standing_still(markers, rate_hz, half, still_speed_m_s, still_s)
-        on_plate = np.zeros(n, dtype=bool)
-        for corners in plate_corners:
-            for k in range(markers.shape[1]):
-                on_plate |= point_in_plate(markers[:, k, :], corners, up, margin_m)
-        off |= (low | unknown | still) & ~on_plate
+        off |= (low | unknown) & ~_over_a_plate(markers, plate_corners, up, margin_m)
     return off
+
+
+def feet_still_off_plates(
+    foot_points: list[np.ndarray],
+    plate_corners: list[np.ndarray],
+    up: np.ndarray,
+    rate_hz: float,
+    *,
+    still_speed_m_s: float = 0.2,
+    still_s: float = 0.1,
+    margin_m: float = 0.03,
+) -> np.ndarray:
+    """(n,) bool: some foot, not over any plate, is still at whatever height — standing on a
+    stair landing, a box, a plate-less step, or held still in the air (which the plates tell
+    apart: they then carry the whole weight; the caller checks).
+
+    A foot (``foot_points``: per foot (n, k, 3) m) is still while one of its markers, its point
+    of contact, moves slower than ``still_speed_m_s`` in 3-D (over +-20 ms) for at least
+    ``still_s``: a foot in flight or in swing is never that still for that long (at the apex of a
+    jump for 0.04 s). Runs touching the trial's first or last frame count like any other, so the
+    ends have no blind margin. Over a plate: as :func:`feet_off_plates`."""
+    n = foot_points[0].shape[0] if foot_points else 0
+    off = np.zeros(n, dtype=bool)
+    half = max(1, round(0.02 * rate_hz))
+    for markers in foot_points:
+        still = _standing_still(markers, rate_hz, half, still_speed_m_s, still_s)
+        off |= still & ~_over_a_plate(markers, plate_corners, up, margin_m)
+    return off
+
+
+def _over_a_plate(markers, plate_corners, up, margin_m) -> np.ndarray:
+    """(n,) bool: some marker (n, k, 3) of a foot projects onto some plate."""
+    on_plate = np.zeros(markers.shape[0], dtype=bool)
+    for corners in plate_corners:
+        for k in range(markers.shape[1]):
+            on_plate |= point_in_plate(markers[:, k, :], corners, up, margin_m)
+    return on_plate
 
 
 def _standing_still(
