@@ -164,6 +164,12 @@ class Options:
     segments: bool = _setting(
         False, "--segments", "Also output each segment's CoM (its mass goes in the record)."
     )
+    require_plates: bool = _setting(
+        False,
+        "--require-plates",
+        "Refuse a trial whose force plates are absent or unusable (no load, not in the markers' "
+        "frame, impossible readings) instead of writing its kinematic CoM with a warning.",
+    )
 
     c3d_com_labels: str = _setting(
         C3D_COM_LABELS,

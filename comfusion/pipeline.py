@@ -18,6 +18,7 @@ left (io, body, plates, fusion); nothing to its right (results, app, study).
 from __future__ import annotations
 
 import functools
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -26,19 +27,27 @@ import numpy as np
 from ._shared.arrays import dilate, interpolate_nan, missing_rows, second_difference
 from ._shared.constants import GRAVITY
 from ._shared.filtering import lowpass
-from .errors import ComfusionError
+from .errors import ComfusionError, DataWarning
 from .io import Trial, read_trial
 from .options import Options
 from .plates.central_axis import central_axis_at_height
-from .plates.masks import contact_mask, feet_off_plates, foot_markers, force_deficit
+from .plates.masks import (
+    contact_mask,
+    feet_off_plates,
+    feet_still_off_plates,
+    foot_markers,
+    force_deficit,
+)
 from .plates.mass import (
+    IMPULSE_SOURCE,
     STANDING_MIN_S,
     mass_from_impulse,
     mass_from_standing,
     remove_force_offset,
     resolve_mass,
 )
-from .plates.signals import PlateSignals, plate_signals
+from .plates.plausibility import fused_departure, kin_outside_markers, markers_problem
+from .plates.signals import PlateSignals, plate_signals, usable_plate_signals
 from .plates.vertical import VerticalAxis
 
 __all__ = [
@@ -64,8 +73,18 @@ HANDOVER_S = 0.25
 INCOMPLETE_DILATION_S = 0.03
 # The first and last frames, where the low-passed kinematic acceleration is unreliable, s.
 _UNRELIABLE_ENDS_S = 0.1
-# The vertical when the plates cannot tell it (no plates, no load).
+# The vertical when neither the plates nor the markers can tell it.
 _ASSUMED_UP = VerticalAxis(2, 1, False, float("nan"))
+# The shortest trial every estimator fuses: the Kalman filters estimate their noise from 11
+# frames, the complementary filter's start fit needs 0.1 s.
+MIN_FUSION_FRAMES = 11
+MIN_FUSION_S = 0.1
+# Shorter than a gait cycle, the plates' low band (the central axis) is not averaged over a
+# stride: fused walking trials of 0.2-0.8 s came out 1-8 cm worse than kin on the simulations.
+SHORT_TRIAL_S = 1.0
+# The plates weigh the subject within a few % of the true mass (6 % at worst on the real trials);
+# a quarter off, the mass or the plates are wrong.
+MASS_CONFLICT = 0.25
 
 
 @dataclass(frozen=True)
@@ -159,6 +178,7 @@ class ContactState:
     mass_kg: float
     mass_source: str
     notes: tuple[str, ...]
+    conflict: str | None = None  # why the mass and the plates' weighing cannot both be right
 
 
 def contact_and_mass(
@@ -168,8 +188,11 @@ def contact_and_mass(
 
     A foot off the plates is seen by its markers (``feet_off_plates``) or, when the markers
     missed it, as missing vertical force (plates < m (z''_kin + g) by a quarter of the body
-    weight). That second test needs the mass, and the mass — when no other source has it —
-    needs complete frames: two rounds settle both. Raises ComfusionError without any mass.
+    weight); a foot still off the plates at any height (``feet_still_off_plates``: a box, a
+    step) where the plates carry a quarter of the body weight less than m g, on every frame
+    including the trial's ends. Those tests need the mass, and the mass — when no other source
+    has it — needs complete frames: two rounds settle both. Raises ComfusionError without any
+    mass.
     """
     fs = trial.point_rate_hz
     up = signals.up.unit
@@ -178,9 +201,11 @@ def contact_and_mass(
     contact = contact_mask(signals.force, options.flight_threshold_n)
     feet = foot_markers(trial)
     n = trial.n_frames
-    off_plates = (
-        feet_off_plates(feet, list(signals.plate_corners), up, fs) if feet else np.zeros(n, bool)
-    )
+    corners = list(signals.plate_corners)
+    off_plates = feet_off_plates(feet, corners, up, fs) if feet else np.zeros(n, bool)
+    # a foot still off the plates (a box, a step) where the plates miss part of the weight:
+    # incomplete, on the trial's ends too (no kinematic acceleration needed)
+    still_off = feet_still_off_plates(feet, corners, up, fs) if feet else np.zeros(n, bool)
     complete = signals.valid & ~off_plates
     kin_up_acc = second_difference(lowpass(kin, fs), fs) @ up
     measured = lowpass(signals.force @ up, fs)
@@ -189,9 +214,11 @@ def contact_and_mass(
     unreliable[:ends] = True
     unreliable[len(unreliable) - ends :] = True
     static = static_mass(options)
-    candidate = complete.copy()
+    candidate = complete & ~still_off  # the plates weigh the subject where no foot may be elsewhere
+    weighed = None  # the plates' own weighing of the subject (impulse over complete frames)
     for _ in range(2):
         guess = mass_from_impulse(signals, kin, candidate, fs)
+        weighed = guess if guess is not None else weighed
         mass, _, _ = resolve_mass(
             trial, given_kg=options.mass_kg, static=static, from_impulse=guess, quiet=True
         )
@@ -199,17 +226,31 @@ def contact_and_mass(
             break
         expected = lowpass(mass * (kin_up_acc + GRAVITY), fs)
         deficit = force_deficit(measured, expected, mass * GRAVITY) & ~unreliable
+        deficit |= still_off & force_deficit(measured, mass * GRAVITY, mass * GRAVITY)
         candidate = complete & ~deficit
         candidate &= ~dilate(~candidate, round(INCOMPLETE_DILATION_S * fs))
     mass, source, notes = resolve_mass(
         trial, given_kg=options.mass_kg, static=static, from_impulse=guess
     )
     if mass is None:
+        if weighed is not None:
+            raise ComfusionError(
+                f"body mass unknown: the file carries none and the plates weigh the subject at "
+                f"{weighed:.3g} kg, not a person (check the analog scales); give --mass KG"
+            )
         raise ComfusionError(
             "body mass unknown: the file carries none and the wrench is never complete for "
             "0.3 s; give --mass KG or --static FILE"
         )
-    return ContactState(contact, candidate, mass, source, tuple(notes))
+    conflict = None
+    weighed_other = source != IMPULSE_SOURCE and weighed is not None
+    if weighed_other and abs(weighed - mass) > MASS_CONFLICT * mass:
+        conflict = (
+            f"the body mass ({mass:.3g} kg, {source}) and the plates' weighing of the subject "
+            f"({weighed:.3g} kg, {IMPULSE_SOURCE}) differ by {100 * abs(weighed / mass - 1):.0f} "
+            "%: the mass or the plates' calibration is wrong"
+        )
+    return ContactState(contact, candidate, mass, source, tuple(notes), conflict)
 
 
 def plate_cues(
@@ -412,19 +453,41 @@ def hand_over(fused: np.ndarray, inputs: FusionInputs, causal: bool) -> np.ndarr
 
 
 def estimate_trial(trial: Trial, options: Options) -> Estimate:
-    """Fused CoM of a read trial (see the module docstring for the chain)."""
+    """Fused CoM of a read trial (see the module docstring for the chain).
+
+    A trial whose plates cannot describe the subject (none, no load, not in the markers' frame,
+    impossible readings, a body mass they contradict, a fused CoM that leaves the kinematic one)
+    gets its kinematic CoM, recorded as ``kinematic``, and a one-line warning naming the cause;
+    with ``require_plates`` that cause is the error instead."""
     notes: list[str] = list(trial.notes)
-    use_plates = options.method != "kinematic" or bool(trial.plates)
-    signals = plate_signals(trial, options.zero) if use_plates else None
-    body = kinematic_com(trial, options, signals.up if signals is not None else None)
+    if (missing := markers_problem(trial)) is not None:
+        raise ComfusionError(missing)
+    signals, marker_up, unusable = usable_plate_signals(trial, options.zero)
+    if signals is not None and signals.left_out:
+        _warn(trial, "force plates left out: " + "; ".join(signals.left_out), notes)
+    if unusable is not None and options.require_plates:
+        raise ComfusionError(f"{unusable} (--require-plates)")
+    up = signals.up if signals is not None else (marker_up or _ASSUMED_UP)
+    body = kinematic_com(trial, options, up)
     notes += list(body.notes)
-    if signals is None:  # kinematics only, and the file has no plates
-        return _kinematic_only(trial, options, body, notes)
+    if (wrong := kin_outside_markers(body.com, trial.points, trial.frame_numbers)) is not None:
+        raise ComfusionError(wrong)
+    if signals is None:
+        return _kinematic_only(trial, options, body, notes, up, unusable)
+    if options.method != "kinematic" and (short := _too_short_to_fuse(trial)) is not None:
+        return _kinematic_only(trial, options, body, notes, up, short)
     notes += list(signals.zeroing)
     kin = body.com
     fs = trial.point_rate_hz
-    state = contact_and_mass(trial, options, signals, kin)
+    try:
+        state = contact_and_mass(trial, options, signals, kin)
+    except ComfusionError as error:  # kinematics alone needs no mass
+        if options.method != "kinematic" or not error.cause.startswith("body mass unknown"):
+            raise
+        return _kinematic_only(trial, options, body, notes, up, error.cause)
     notes += list(state.notes)
+    if state.conflict is not None:
+        return _kinematic_only(trial, options, body, notes, up, state.conflict)
     if options.zero == "auto" and signals.never_unloaded:
         signals, offset_note = remove_force_offset(
             signals, kin, state.complete, state.mass_kg, fs, state.mass_source
@@ -450,12 +513,22 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         fused = fuse(inputs, options)
         notes += list(fused.notes)
         com = hand_over(fused.com, inputs, options.mode == "causal")
+        departure = fused_departure(com, kin, fs)
+        if departure is not None:
+            return _kinematic_only(trial, options, body, notes, up, departure)
         crossovers = fused.crossovers_hz
         if fused.components is not None and options.components:
             missing = inputs.kin_missing[:, None]
             components = {k: np.where(missing, np.nan, v) for k, v in fused.components.items()}
         if not inputs.usable.any():
             notes.append("the wrench is never complete: the estimate is the kinematic CoM")
+        elif trial.duration_s < SHORT_TRIAL_S:
+            _warn(
+                trial,
+                f"the trial lasts {trial.duration_s:.2f} s, less than a gait cycle: the plates' "
+                "low band is not averaged over a stride, the fused CoM can be a few cm off",
+                notes,
+            )
     return _estimate(
         trial,
         options,
@@ -477,8 +550,34 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     )
 
 
-def _kinematic_only(trial: Trial, options: Options, body, notes: list[str]) -> Estimate:
-    """The estimate of a trial without plates: kin, and the mass from what is known."""
+def _too_short_to_fuse(trial: Trial) -> str | None:
+    """Why the trial is too short for the estimators (None when it is not)."""
+    if trial.n_frames >= MIN_FUSION_FRAMES and trial.duration_s >= MIN_FUSION_S:
+        return None
+    return (
+        f"the trial is too short to fuse ({trial.n_frames} frames, {trial.duration_s:.3g} s; "
+        f"the estimators need {MIN_FUSION_FRAMES} frames and {MIN_FUSION_S:g} s)"
+    )
+
+
+def _warn(trial: Trial, message: str, notes: list[str]) -> None:
+    """A one-line DataWarning naming the trial, also kept in the run's notes."""
+    notes.append(message)
+    warnings.warn(f"{trial.path}: {message}", DataWarning, stacklevel=3)
+
+
+def _kinematic_only(
+    trial: Trial, options: Options, body, notes: list[str], up: VerticalAxis, why: str | None
+) -> Estimate:
+    """The estimate from the markers alone: kin, the mass from what is known, recorded as
+    ``kinematic``; ``why`` the plates were not used is warned about (unless kinematics was asked
+    for) and noted."""
+    if why is not None:
+        message = f"{why}; the estimate is the kinematic CoM"
+        if options.method != "kinematic":
+            _warn(trial, message, notes)
+        else:
+            notes.append(message)
     mass, source, mass_notes = resolve_mass(
         trial, given_kg=options.mass_kg, static=static_mass(options)
     )
@@ -487,7 +586,7 @@ def _kinematic_only(trial: Trial, options: Options, body, notes: list[str]) -> E
     no = np.zeros(n, dtype=bool)
     return _estimate(
         trial,
-        options,
+        replace(options, method="kinematic"),
         body,
         com=body.com.copy(),
         cp=body.com.copy(),
@@ -498,7 +597,7 @@ def _kinematic_only(trial: Trial, options: Options, body, notes: list[str]) -> E
         wrench_complete=no,
         mass_kg=mass,
         mass_source=source,
-        vertical_axis=_ASSUMED_UP,
+        vertical_axis=up,
         notes=tuple(notes + mass_notes),
     )
 

@@ -25,6 +25,18 @@ def shared_data() -> Path:
     return SHARED_DATA
 
 
+def unstated_outcome(path: Path, action) -> None:
+    """The law for a real trial whose outcome no table states yet (a file newly added to
+    ../shared/data): ``action(path)`` returns, or raises a one-line ComfusionError naming the file.
+    Anything else (another exception, a traceback) fails; the table entry then says more."""
+    from comfusion.errors import ComfusionError
+
+    try:
+        action(path)
+    except ComfusionError as error:
+        assert path.name in str(error) and "\n" not in str(error)
+
+
 def shared_file(name: str) -> Path:
     """One real trial by file name; skip the test when it is absent."""
     path = SHARED_DATA / name
