@@ -572,3 +572,24 @@ def test_real_walk_is_more_dynamically_consistent_with_auto():
     assert scores["auto"][0] >= 0.99
     assert scores["auto"][0] > scores["fixed"][0]
     assert scores["auto"][1] < scores["fixed"][1]
+
+
+def test_a_run_shorter_than_a_stride_takes_no_cp(trial60):
+    """cp's error is locked to the gait cycle: a usable run of 0.4 s between unusable frames
+    cannot average it, so there the fused CoM takes its low band from kin (no worse than kin),
+    while the long run keeps cp (better than kin)."""
+    c, kin, acc, cp, _ = trial60
+    n = len(c)
+    t = np.arange(n) / FS
+    cp = cp.copy()
+    cp[:, :2] += 0.06 * np.sin(2 * np.pi * 1.8 * t)[:, None]  # a step-frequency cp error
+    usable = np.zeros(n, bool)
+    usable[: 40 * 100] = True
+    short = slice(50 * 100, 50 * 100 + 40)
+    usable[short] = True
+    result = fuse_auto(kin, acc, cp, FS, usable, strategy="paper")
+    assert result.strategy == "paper"
+    kin_error = np.abs(kin[short, :2] - c[short, :2]).max()
+    assert np.abs(result.com[short, :2] - c[short, :2]).max() <= kin_error + 0.002
+    np.testing.assert_array_equal(result.cp_part[short], 0.0)
+    assert np.abs(result.cp_part[: 40 * 100]).max() > 0.1  # cp owns the long run's low band

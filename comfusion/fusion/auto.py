@@ -65,6 +65,11 @@ Strategy = Literal["auto", "paper", "prior", "fixed", "optimal"]
 _PAPER_MIN_S = 3.0
 _PRIOR_F1_HZ = 1.0
 _PRIOR_F2_HZ = 0.4
+# A usable run shorter than this (s) is fused without cp: its error is locked to the gait cycle
+# (angular momentum; ±5-10 cm within a walking step), so a run shorter than a stride (walking
+# 1.0-1.3 s) cannot average it out and the run's mean cp is off by centimetres (fuzzing found
+# 10 cm on 0.25 s runs left between corrupted plate samples). There kin owns the low band.
+_CP_MIN_RUN_S = 1.5
 
 
 # ----------------------------------------------------------------------------------------------
@@ -433,14 +438,21 @@ def _fuse_runs(
 ) -> list[np.ndarray]:
     """Zero-phase weights ``weigh`` applied per usable run, mirror-extended
     (:func:`fuse_with_weights`), cp settled at the ends over the time constant of its
-    crossover; frames outside ``usable`` get kin. Returns the kin, acc and cp parts (n, 3), m."""
+    crossover; in runs shorter than ``_CP_MIN_RUN_S`` cp's weight goes to kin; frames outside
+    ``usable`` get kin. Returns the kin, acc and cp parts (n, 3), m."""
     with np.errstate(divide="ignore"):
         level_s = 1.0 / (2.0 * math.pi * np.asarray(crossovers, dtype=float)[:, 1])
     level_s[2] = np.nan
+
+    def without_cp(freqs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        w_kin, w_cp, w_acc = weigh(freqs)
+        return w_kin + w_cp, np.zeros_like(w_cp), w_acc
+
     parts = [kin_f.copy(), np.zeros_like(kin_f), np.zeros_like(kin_f)]
     for start, stop in runs(usable):
         run = slice(start, stop)
-        fused = fuse_with_weights(kin_f[run], acc_f[run], cp_f[run], fs, weigh, level_s=level_s)
+        weights = weigh if (stop - start) / fs >= _CP_MIN_RUN_S else without_cp
+        fused = fuse_with_weights(kin_f[run], acc_f[run], cp_f[run], fs, weights, level_s=level_s)
         for part, value in zip(parts, fused, strict=True):
             part[run] = value
     return parts
