@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ComfusionError, DataWarning
+from ..events.gait_event import KINDS, SIDES, SOURCES, GaitEvent
 from ..plates.vertical import VerticalAxis
 from .contract import (
     CSV_COLUMNS,
@@ -32,17 +33,40 @@ from .contract import (
     sidecar_path,
 )
 
-__all__ = ["TrialResult", "load_results"]
+__all__ = ["DERIVED", "StrideTable", "TrialResult", "load_results"]
 
 # Which files are read as HDF5 (by name or by their first bytes); everything else is read as CSV.
 _HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 # The vertical when a result does not record one it names: +z, assumed (not detected).
 _ASSUMED_VERTICAL = VerticalAxis(2, 1, False, math.nan)
+# The derived quantities of ``--balance``: HDF5 dataset -> the CSV columns that hold it.
+DERIVED = {
+    "velocity": ("vel_x", "vel_y", "vel_z"),
+    "xcom": ("xcom_x", "xcom_y", "xcom_z"),
+    "mos": ("mos_ap", "mos_ml"),
+    "inclination": ("incl_ap", "incl_ml"),
+}
+# Sidecars of a result CSV that are not results themselves (a folder search passes over them).
+_EVENTS_SUFFIX, _STRIDES_SUFFIX = ".events.csv", ".strides.csv"
+_EVENT_COLUMNS = ["time_s", "frame", "side", "kind", "source"]
 
 
 class _NotAResult(ComfusionError):
     """The file is not a comfusion result at all (skipped with a warning inside a folder)."""
+
+
+@dataclass(frozen=True)
+class StrideTable:
+    """The per-stride summary of one side as a result file holds it: ``mean`` and ``sd`` map a
+    quantity (``com``, ``velocity``, ...) to its (101, k) curve over 0-100 % of the gait cycle
+    (``percent``), in the quantity's unit; ``n_strides`` None when the file does not say."""
+
+    side: str
+    percent: np.ndarray
+    mean: dict[str, np.ndarray]
+    sd: dict[str, np.ndarray]
+    n_strides: int | None = None
 
 
 @dataclass(frozen=True)
@@ -55,7 +79,12 @@ class TrialResult:
     ``wrench_complete`` (n,) bool. ``settings`` is the provenance record (sidecar or HDF5
     attributes), None when unknown; ``settings_origin`` says where it came from or why it is
     missing. ``vertical_axis`` is the record's ``vertical_axis`` parsed (``detected`` True), or
-    +z assumed (``detected`` False) when the record has none or one that names no axis."""
+    +z assumed (``detected`` False) when the record has none or one that names no axis.
+
+    The contract's optional items, absent (empty / None) when the file has none: ``events``
+    (gait events, time on the file's clock), ``derived`` (dataset name of :data:`DERIVED` ->
+    (n, 3) or (n, 2) array: velocity m/s, xcom m, mos m, inclination rad) and ``strides``
+    (side -> :class:`StrideTable`)."""
 
     label: str
     source: str
@@ -71,6 +100,9 @@ class TrialResult:
     wrench_complete: np.ndarray
     settings: dict | None = None
     settings_origin: str = "settings unknown"
+    events: tuple[GaitEvent, ...] = ()
+    derived: dict[str, np.ndarray] = field(default_factory=dict)
+    strides: dict[str, StrideTable] = field(default_factory=dict)
     vertical_axis: VerticalAxis = field(init=False)
 
     def __post_init__(self) -> None:
@@ -127,6 +159,7 @@ def _folder_results(folder: Path) -> list[Path]:
         for path in folder.rglob("*")
         if path.is_file()
         and path.suffix.lower() in suffixes
+        and not path.name.lower().endswith((_EVENTS_SUFFIX, _STRIDES_SUFFIX))
         and not any(part.startswith(".") for part in path.relative_to(folder).parts)
     )
 
@@ -147,18 +180,27 @@ def _read_file(path: Path) -> list[TrialResult]:
 def _read_csv(path: Path) -> TrialResult:
     try:
         with open(path, encoding="utf-8", errors="replace", newline="") as stream:
-            header = stream.readline().strip().lstrip("\ufeff").split(",")
-            if [name.strip() for name in header[: len(CSV_COLUMNS)]] != CSV_COLUMNS:
+            header = [
+                name.strip() for name in stream.readline().strip().lstrip("\ufeff").split(",")
+            ]
+            if header[: len(CSV_COLUMNS)] != CSV_COLUMNS:
                 raise _NotAResult(
                     "not a comfusion result CSV (the header must begin "
                     f"{','.join(CSV_COLUMNS[:5])},... as in the output contract)",
                     path,
                 )
+            # The derived columns are found by name: other optional columns may come before them.
+            derived = {
+                name: [header.index(column) for column in columns]
+                for name, columns in DERIVED.items()
+                if all(column in header for column in columns)
+            }
+            used = list(range(len(CSV_COLUMNS))) + sorted(
+                {k for indices in derived.values() for k in indices}
+            )
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
-                data = np.loadtxt(
-                    stream, delimiter=",", usecols=range(len(CSV_COLUMNS)), ndmin=2, dtype=float
-                )
+                data = np.loadtxt(stream, delimiter=",", usecols=used, ndmin=2, dtype=float)
     except OSError as error:
         raise ComfusionError(f"cannot read: {error.strerror}", path) from None
     except ValueError as error:
@@ -167,14 +209,119 @@ def _read_csv(path: Path) -> TrialResult:
             r"at row (\d+)", lambda m: f"on line {int(m[1]) + 2}", str(error).rstrip(".")
         )
         raise ComfusionError(f"malformed result CSV: {message}", path) from None
+    position = {k: j for j, k in enumerate(used)}
     columns = {name: data[:, k] for k, name in enumerate(CSV_COLUMNS)}
     arrays = {"frame": columns["frame"], "time": columns["time"]}
     for name in VECTORS:
         arrays[name] = np.column_stack([columns[f"{name}_{axis}"] for axis in "xyz"])
     arrays["contact"] = columns["contact"]
     arrays["wrench_complete"] = columns["wrench_complete"]
+    for name, indices in derived.items():
+        arrays[name] = data[:, [position[k] for k in indices]]
     settings, origin = _read_sidecar(path)
-    return _make_trial(result_label(path), str(path), arrays, settings, origin, path)
+    extras = {"events": _read_events_csv(path), "strides": _read_strides_csv(path)}
+    return _make_trial(result_label(path), str(path), arrays, settings, origin, path, extras)
+
+
+def _companion(path: Path, suffix: str) -> Path | None:
+    """The sidecar ``<stem><suffix>`` of a result CSV (``walk.com.csv`` ->
+    ``walk.com.events.csv``), else ``<trial name><suffix>`` (``walk.events.csv``); None when
+    neither exists."""
+    for name in (path.stem + suffix, result_label(path) + suffix):
+        candidate = path.with_name(name)
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _csv_rows(path: Path) -> tuple[list[str], list[list[str]]]:
+    import csv
+
+    with open(path, encoding="utf-8", errors="replace", newline="") as stream:
+        rows = [[cell.strip() for cell in row] for row in csv.reader(stream) if row]
+    if not rows:
+        return [], []
+    rows[0][0] = rows[0][0].lstrip("\ufeff")
+    return rows[0], rows[1:]
+
+
+def _read_events_csv(path: Path) -> tuple[GaitEvent, ...]:
+    sidecar = _companion(path, _EVENTS_SUFFIX)
+    if sidecar is None:
+        return ()
+    try:
+        header, rows = _csv_rows(sidecar)
+    except OSError as error:
+        warnings.warn(f"{sidecar}: unreadable ({error.strerror}); no events", DataWarning, 4)
+        return ()
+    if header[: len(_EVENT_COLUMNS)] != _EVENT_COLUMNS:
+        warnings.warn(
+            f"{sidecar}: the header is not {','.join(_EVENT_COLUMNS)}; no events", DataWarning, 4
+        )
+        return ()
+    return _events(sidecar, [row[: len(_EVENT_COLUMNS)] for row in rows])
+
+
+def _events(where: Path | str, rows: Sequence[Sequence]) -> tuple[GaitEvent, ...]:
+    """GaitEvents from (time_s, frame, side, kind, source) rows, sorted by time; a row that is
+    not a valid event is left out with one DataWarning naming how many."""
+    events, bad = [], 0
+    for row in rows:
+        try:
+            time_s, frame = float(row[0]), int(float(row[1]))
+            side, kind, source = (str(value).strip() for value in row[2:5])
+            if not math.isfinite(time_s) or (side, kind, source) == ("", "", ""):
+                raise ValueError
+            events.append(GaitEvent(time_s, frame, side, kind, source))
+        except (ValueError, TypeError, IndexError):
+            bad += 1
+    if bad:
+        warnings.warn(
+            f"{where}: {bad} event row(s) left out (time, frame, side {'/'.join(SIDES)}, kind "
+            f"{'/'.join(KINDS)}, source {'/'.join(SOURCES)} expected)",
+            DataWarning,
+            stacklevel=5,
+        )
+    return tuple(sorted(events, key=lambda event: event.time_s))
+
+
+def _read_strides_csv(path: Path) -> dict[str, StrideTable]:
+    sidecar = _companion(path, _STRIDES_SUFFIX)
+    if sidecar is None:
+        return {}
+    try:
+        header, rows = _csv_rows(sidecar)
+        if header[:2] != ["side", "percent"]:
+            raise ValueError("its header must begin side,percent")
+        values = np.array([[float(v) for v in row[1:]] for row in rows]).reshape(len(rows), -1)
+    except OSError as error:
+        warnings.warn(f"{sidecar}: unreadable ({error.strerror}); no strides", DataWarning, 4)
+        return {}
+    except ValueError as error:
+        warnings.warn(f"{sidecar}: not a strides table ({error}); left out", DataWarning, 4)
+        return {}
+    sides = np.array([row[0] for row in rows])
+    # <quantity>_<mean|sd>_<axis> columns, grouped into (101, k) arrays per quantity.
+    names = header[2:]
+    out = {}
+    for side in SIDES:
+        chosen = values[sides == side]
+        if not len(chosen):
+            continue
+        mean: dict[str, list[np.ndarray]] = {}
+        sd: dict[str, list[np.ndarray]] = {}
+        for k, name in enumerate(names, start=1):
+            match = re.fullmatch(r"(.+)_(mean|sd)_([a-z]+)", name)
+            if match:
+                target = mean if match[2] == "mean" else sd
+                target.setdefault(match[1], []).append(chosen[:, k])
+        out[side] = StrideTable(
+            side=side,
+            percent=chosen[:, 0],
+            mean={q: np.column_stack(c) for q, c in mean.items()},
+            sd={q: np.column_stack(c) for q, c in sd.items()},
+        )
+    return out
 
 
 def _read_sidecar(path: Path) -> tuple[dict | None, str]:
@@ -226,13 +373,69 @@ def _read_group(group, name: str, path: Path) -> TrialResult:
         arrays = {key: np.asarray(group[key][()], dtype=float) for key in HDF5_DATASETS}
     except (TypeError, ValueError, OSError) as error:
         raise ComfusionError(f"group {name}: unreadable dataset ({error})", path) from None
+    for key in DERIVED:
+        if key in group:
+            try:
+                arrays[key] = np.asarray(group[key][()], dtype=float)
+            except (TypeError, ValueError, OSError):
+                warnings.warn(f"{path}: group {name}: unreadable {key}; left out", DataWarning, 5)
     settings = _hdf5_settings(group.attrs)
     origin = (
         "HDF5 group attributes"
         if settings is not None
         else f"settings unknown: group {name} has no provenance attributes"
     )
-    return _make_trial(name.rsplit("/", 1)[-1], f"{path}:/{name}", arrays, settings, origin, path)
+    where = f"{path}:/{name}"
+    extras = {"events": _hdf5_events(group, where), "strides": _hdf5_strides(group, where)}
+    return _make_trial(name.rsplit("/", 1)[-1], where, arrays, settings, origin, path, extras)
+
+
+def _hdf5_strings(dataset) -> list[str]:
+    values = np.atleast_1d(dataset[()])
+    return [v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v) for v in values]
+
+
+def _hdf5_events(group, where: str) -> tuple[GaitEvent, ...]:
+    """The group's ``events/`` (time_s, frame, side, kind, source), empty when absent."""
+    events = group.get("events")
+    if events is None or not all(key in events for key in _EVENT_COLUMNS):
+        return ()
+    try:
+        columns = [np.atleast_1d(events[key][()]).tolist() for key in _EVENT_COLUMNS[:2]]
+        columns += [_hdf5_strings(events[key]) for key in _EVENT_COLUMNS[2:]]
+    except (TypeError, ValueError, OSError):
+        warnings.warn(f"{where}: unreadable events; left out", DataWarning, stacklevel=5)
+        return ()
+    if len({len(column) for column in columns}) != 1:
+        warnings.warn(f"{where}: events datasets of unequal lengths; left out", DataWarning, 5)
+        return ()
+    return _events(where, list(zip(*columns, strict=True)))
+
+
+def _hdf5_strides(group, where: str) -> dict[str, StrideTable]:
+    """The group's ``strides/<side>/<quantity>_mean|_sd`` curves, empty when absent."""
+    strides = group.get("strides")
+    out: dict[str, StrideTable] = {}
+    for side in SIDES if strides is not None else ():
+        if side not in strides:
+            continue
+        mean, sd, count = {}, {}, None
+        try:
+            for key, item in strides[side].items():
+                if key == "n_strides":
+                    count = int(np.asarray(item[()]).reshape(-1)[0])
+                elif key.endswith(("_mean", "_sd")):
+                    quantity, statistic = key.rsplit("_", 1)
+                    curve = np.asarray(item[()], dtype=float)
+                    (mean if statistic == "mean" else sd)[quantity] = curve.reshape(len(curve), -1)
+        except (TypeError, ValueError, OSError, IndexError):
+            warnings.warn(f"{where}: unreadable strides/{side}; left out", DataWarning, 5)
+            continue
+        if mean:
+            points = len(next(iter(mean.values())))
+            percent = np.linspace(0.0, 100.0, points)
+            out[side] = StrideTable(side, percent, mean, sd, count)
+    return out
 
 
 def _hdf5_settings(attributes) -> dict | None:
@@ -261,6 +464,7 @@ def _make_trial(
     settings: dict | None,
     origin: str,
     path: Path,
+    extras: dict | None = None,
 ) -> TrialResult:
     time = np.asarray(arrays["time"], dtype=float).reshape(-1)
     n = len(time)
@@ -282,8 +486,23 @@ def _make_trial(
         if matrix.shape != (n, 3):
             raise ComfusionError(f"{where}{key} has shape {matrix.shape}, not ({n}, 3)", path)
         values[key] = matrix
+    derived = {}
+    for key, columns in DERIVED.items():
+        if key not in arrays:
+            continue
+        matrix = np.asarray(arrays[key], dtype=float)
+        if matrix.shape == (n, len(columns)):
+            derived[key] = matrix
+        else:
+            warnings.warn(
+                f"{source}: {key} has shape {matrix.shape}, not ({n}, {len(columns)}); left out",
+                DataWarning,
+                stacklevel=4,
+            )
     frame = values.pop("frame")
     return TrialResult(
+        **(extras or {}),
+        derived=derived,
         label=label,
         source=source,
         frame=np.where(np.isfinite(frame), frame, -1).astype(np.int64),
