@@ -1,5 +1,6 @@
-"""The report's HTML: the settings-and-mass block, the per-trial summary table, the study table,
-each trial's section with its figures embedded as base64 PNG, the inline CSS, and
+"""The report's HTML: the facts at the top of each trial (subject, date, mass, method, quality
+flags), the summary and settings tables, the figures embedded as base64 PNG, the study table and
+the cross-trial overlay, the inline CSS (screen and print: A4 and Letter without clipping), and
 :func:`build_report`, which reads the result files and writes the one self-contained file
 atomically.
 """
@@ -17,8 +18,11 @@ from pathlib import Path
 from ..._shared.files import atomic_path
 from ...errors import ComfusionError
 from ...results.readers import TrialResult, load_results
-from .figures import FIGURES, axis_name, require_matplotlib
-from .summary import TrialSummary, recorded_mass, summarize_trial
+from .cycle_figures import cycle_figure, overlay_figure
+from .cycles import SideCycle, trial_cycles
+from .facts import TrialFacts, settings_rows, trial_facts
+from .figures import axis_name, require_matplotlib, trial_time_figures
+from .summary import TrialSummary, summarize_trial
 
 __all__ = ["ReportSummary", "build_report"]
 
@@ -34,17 +38,36 @@ class ReportSummary:
     trials: tuple[TrialSummary, ...] = ()
 
 
+# Screen: a readable column. Print: 12 mm margins on whatever paper the printer has (A4 or
+# Letter: the narrower, A4, is 186 mm inside them), tables laid out to the page width with
+# wrapping cells, each trial on a new page, no figure or table row cut between pages.
 _CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;
-margin:2em auto;max-width:60em;padding:0 1em;color:#222;line-height:1.4}
+margin:2em auto;max-width:62em;padding:0 1em;color:#222;line-height:1.4}
 h1{font-size:1.6em;margin-bottom:.2em}h2{font-size:1.3em;border-bottom:1px solid #ccc;
 padding-bottom:.2em;margin-top:2em}h3{font-size:1.05em;margin-bottom:.3em}
 .meta,.source{color:#555;font-size:.9em}.unknown{color:#a33;font-weight:600}
 table{border-collapse:collapse;font-size:.9em;margin:.4em 0}
-th,td{border:1px solid #ddd;padding:.2em .5em;text-align:left}
+th,td{border:1px solid #ddd;padding:.2em .45em;text-align:left;vertical-align:top}
 td.n{text-align:right;font-variant-numeric:tabular-nums}th{background:#f4f4f4}
+table.facts th{width:11em}table.facts{width:100%}
+table.study{table-layout:fixed;width:100%;font-size:.78em}
+table.study th,table.study td{padding:.15em .25em;hyphens:auto}
+table.study th{font-weight:600;text-align:center}table.study td.name{overflow-wrap:anywhere}
+ul.flags{margin:.3em 0;padding-left:1.2em;color:#8a4b00}
 .wide{overflow-x:auto}figure{margin:1em 0}figure img{max-width:100%;height:auto}
-figcaption{font-size:.85em;color:#444}code{font-size:.9em}
+figcaption{font-size:.85em;color:#444}code{font-size:.9em;overflow-wrap:anywhere}
+@page{margin:12mm}
+@media print{
+body{margin:0;max-width:none;padding:0;font-size:9.5pt}
+h2{margin-top:0}section{break-before:page}
+.wide{overflow:visible}table{width:100%;table-layout:fixed}
+td{overflow-wrap:break-word}thead{display:table-header-group}
+table.study{font-size:7pt}
+tr,figure,table.facts{break-inside:avoid}
+figure img{max-height:225mm;width:auto;max-width:100%}
+a{color:inherit;text-decoration:none}
+}
 """
 
 
@@ -65,15 +88,27 @@ def _summary_cells(summary: TrialSummary) -> dict[str, str]:
         "speed_m_s": _cell("speed_m_s", summary.speed_m_s, 3),
         "contact_pct": _cell("contact_pct", summary.contact_pct, 1),
         "wrench_complete_pct": _cell("wrench_complete_pct", summary.wrench_complete_pct, 1),
+        "events": f'<td class="n" data-key="events">{summary.n_events}</td>',
     }
     for axis, value in zip("xyz", summary.excursion_mm, strict=True):
         cells[f"excursion_{axis}_mm"] = _cell(f"excursion_{axis}_mm", value, 1)
     for axis, value in zip("xyz", summary.max_fused_minus_kin_mm, strict=True):
         cells[f"max_fused_kin_{axis}_mm"] = _cell(f"max_fused_kin_{axis}_mm", value, 1)
+    for axis, value in zip("xyz", summary.velocity_range_m_s or (None,) * 3, strict=True):
+        cells[f"velocity_range_{axis}_m_s"] = _cell(f"velocity_range_{axis}_m_s", value, 3)
     return cells
 
 
-def _trial_summary_table(summary: TrialSummary) -> str:
+def _strides_text(cycles: dict[str, SideCycle]) -> str:
+    if not cycles:
+        return "—"
+    return ", ".join(
+        f"{'L' if side == 'left' else 'R'} {'?' if c.n_strides is None else c.n_strides}"
+        for side, c in cycles.items()
+    )
+
+
+def _trial_summary_table(summary: TrialSummary, cycles: dict[str, SideCycle]) -> str:
     cells = _summary_cells(summary)
     up = summary.vertical_axis.index
     head = "".join(f"<th>{html.escape(axis_name(k, up))}</th>" for k in range(3))
@@ -81,93 +116,104 @@ def _trial_summary_table(summary: TrialSummary) -> str:
     def single(label: str, key: str) -> str:
         return f"<tr><th>{label}</th>{cells[key].replace('<td', '<td colspan=3', 1)}</tr>"
 
-    def triple(label: str, prefix: str) -> str:
-        row = "".join(cells[f"{prefix}_{axis}_mm"] for axis in "xyz")
+    def triple(label: str, prefix: str, unit: str = "mm") -> str:
+        row = "".join(cells[f"{prefix}_{axis}_{unit}"] for axis in "xyz")
         return f"<tr><th>{label}</th>{row}</tr>"
 
+    velocity = (
+        triple("CoM velocity range, max − min (m/s)", "velocity_range", "m_s")
+        if summary.velocity_range_m_s is not None
+        else ""
+    )
     return (
         f"<table><tr><th></th>{head}</tr>"
         + triple("CoM excursion range, fused (mm)", "excursion")
+        + velocity
         + triple("max |fused − kin| (mm)", "max_fused_kin")
         + single("mean progression speed, fused CoM (m/s)", "speed_m_s")
         + single("duration (s)", "duration_s")
         + single("frames", "frames")
         + single("contact (% of frames)", "contact_pct")
         + single("wrench complete (% of frames)", "wrench_complete_pct")
-        + "</table>"
+        + single("gait events", "events")
+        + f"<tr><th>strides averaged</th><td colspan=3 data-key=strides>"
+        f"{_strides_text(cycles)}</td></tr></table>"
     )
 
 
-def _study_table(summaries: Sequence[TrialSummary], trials: Sequence[TrialResult]) -> str:
-    header = (
-        "<tr><th rowspan=2>trial</th><th rowspan=2>frames</th><th rowspan=2>duration (s)</th>"
-        "<th colspan=3>CoM excursion, fused (mm)</th><th rowspan=2>speed (m/s)</th>"
-        "<th rowspan=2>contact (%)</th><th rowspan=2>wrench complete (%)</th>"
-        "<th colspan=3>max |fused − kin| (mm)</th><th rowspan=2>mass (kg)</th>"
-        "<th rowspan=2>method</th></tr><tr>" + "<th>x</th><th>y</th><th>z</th>" * 2 + "</tr>"
-    )
-    rows = []
-    order = (
-        "frames",
-        "duration_s",
-        "excursion_x_mm",
-        "excursion_y_mm",
-        "excursion_z_mm",
-        "speed_m_s",
-        "contact_pct",
-        "wrench_complete_pct",
-        "max_fused_kin_x_mm",
-        "max_fused_kin_y_mm",
-        "max_fused_kin_z_mm",
-    )
-    for index, (summary, trial) in enumerate(zip(summaries, trials, strict=True)):
+# The study table's columns: (header, width in % of the page, summary cell key or None for the
+# text cells). Fixed widths that add up to 100 % and cells that wrap between words (trial
+# names anywhere) keep it inside 186 mm, A4's width within the print margins.
+_STUDY_NUMBERS = (
+    ("dur. (s)", 5.5, "duration_s"),
+    ("speed (m/s)", 5.5, "speed_m_s"),
+    ("x", 5.4, "excursion_x_mm"),
+    ("y", 5.4, "excursion_y_mm"),
+    ("z", 5.4, "excursion_z_mm"),
+    ("contact (%)", 5.8, "contact_pct"),
+    ("wrench compl. (%)", 6.2, "wrench_complete_pct"),
+    ("x", 4.4, "max_fused_kin_x_mm"),
+    ("y", 4.4, "max_fused_kin_y_mm"),
+    ("z", 4.4, "max_fused_kin_z_mm"),
+    ("events", 5.4, "events"),
+)
+
+
+def _study_table(rows: Sequence[tuple[TrialResult, TrialSummary, TrialFacts, dict]]) -> str:
+    """One row per trial: name, subject (when any trial records one), date, mass, method, the
+    summary numbers, events and strides averaged per side."""
+    subjects = any(facts.subject_origin.startswith("recorded") for _, _, facts, _ in rows)
+    text_widths = [("trial", 13.0), ("date", 8.4), ("mass (kg)", 5.2), ("method", 10.5)]
+    if subjects:
+        text_widths.insert(1, ("subject", 9.0))
+    widths = [w for _, w in text_widths] + [w for _, w, _ in _STUDY_NUMBERS] + [6.4]
+    scale = 100.0 / sum(widths)
+    columns = "".join(f'<col style="width:{w * scale:.2f}%">' for w in widths)
+    head = "".join(f"<th rowspan=2>{label}</th>" for label, _ in text_widths)
+    head += "".join(f"<th rowspan=2>{label}</th>" for label, _, _ in _STUDY_NUMBERS[:2])
+    head += "<th colspan=3>CoM excursion (mm)</th>"
+    head += "".join(f"<th rowspan=2>{label}</th>" for label, _, _ in _STUDY_NUMBERS[5:7])
+    head += "<th colspan=3>max |fused − kin| (mm)</th><th rowspan=2>events</th>"
+    head += "<th rowspan=2>strides (L, R)</th></tr><tr>" + "<th>x</th><th>y</th><th>z</th>" * 2
+    body = []
+    for index, (trial, summary, facts, cycles) in enumerate(rows, start=1):
         cells = _summary_cells(summary)
         method = (trial.settings or {}).get("method") or "unknown"
-        rows.append(
-            f'<tr data-trial="{html.escape(summary.label)}"><td><a href="#trial-{index + 1}">'
-            f"{html.escape(summary.label)}</a></td>"
-            + "".join(cells[key] for key in order)
+        subject = f"<td>{html.escape(facts.subject)}</td>" if subjects else ""
+        body.append(
+            f'<tr data-trial="{html.escape(summary.label)}"><td class=name>'
+            f'<a href="#trial-{index}">{html.escape(summary.label)}</a></td>{subject}'
+            f"<td>{html.escape(facts.date)}</td>"
             + _cell("mass_kg", summary.mass_kg, 1)
-            + f"<td>{html.escape(str(method))}</td></tr>"
+            + f"<td>{html.escape(str(method))}</td>"
+            + "".join(cells[key] for _, _, key in _STUDY_NUMBERS)
+            + f"<td>{html.escape(_strides_text(cycles))}</td></tr>"
         )
-    return f'<div class="wide"><table>{header}{"".join(rows)}</table></div>'
+    return (
+        f'<table class="study"><colgroup>{columns}</colgroup><thead><tr>{head}</tr></thead>'
+        f"<tbody>{''.join(body)}</tbody></table>"
+    )
 
 
-def _display(value) -> str:
-    if value is None or value == "":
-        return "—"
-    if isinstance(value, float):
-        return f"{value:g}"
-    if isinstance(value, dict):
-        return ", ".join(f"{k}: {v}" for k, v in value.items())
-    if isinstance(value, list | tuple):
-        return "; ".join(str(v) for v in value) or "—"
-    return str(value)
-
-
-# The settings table shows these provenance keys first, in this order, then the others sorted by
-# name; mass, notes and units have their own lines.
-_SETTINGS_FIRST = (
-    "method",
-    "mode",
-    "f1_hz",
-    "f2_hz",
-    "crossover",
-    "table",
-    "sex",
-    "markerset",
-    "flight_threshold_n",
-    "zero",
-    "vertical_axis",
-    "point_rate_hz",
-    "analog_rate_hz",
-    "comfusion_version",
-    "fingerprint",
-    "source",
-    "source_sha256",
-    "frames",
-)
-_SETTINGS_OWN_LINES = {"mass_kg", "mass_source", "notes", "units"}
+def _facts_block(facts: TrialFacts) -> str:
+    rows = (
+        ("subject", facts.subject, facts.subject_origin),
+        ("session date", facts.date, facts.date_origin),
+        ("body mass", facts.mass, ""),
+        ("method", facts.method, ""),
+    )
+    cells = "".join(
+        f"<tr><th>{label}</th><td data-key={label.replace(' ', '_')}>{html.escape(value)}"
+        + (f' <span class="source">({html.escape(origin)})</span>' if origin else "")
+        + "</td></tr>"
+        for label, value, origin in rows
+    )
+    flags = (
+        "<ul class=flags>" + "".join(f"<li>{html.escape(f)}</li>" for f in facts.flags) + "</ul>"
+        if facts.flags
+        else ""
+    )
+    return f'<table class="facts">{cells}</table>{flags}'
 
 
 def _settings_block(trial: TrialResult) -> str:
@@ -176,21 +222,11 @@ def _settings_block(trial: TrialResult) -> str:
             f'<p class="unknown" data-key="settings">{html.escape(trial.settings_origin)}</p>'
             f"<p>vertical axis: +z (assumed)</p>"
         )
-    settings = dict(trial.settings)
-    mass = recorded_mass(settings)
-    mass_text = "unknown" if mass is None else f"{mass:g} kg"
-    source = settings.get("mass_source")
-    if source:
-        mass_text += f" (from {source})"
-    keys = [k for k in _SETTINGS_FIRST if k in settings] + sorted(
-        k for k in settings if k not in _SETTINGS_FIRST and k not in _SETTINGS_OWN_LINES
+    rows = "".join(
+        f"<tr><th>{html.escape(label)}</th><td>{html.escape(value)}</td></tr>"
+        for label, value in settings_rows(trial.settings)
     )
-    rows = [f'<tr><th>mass used</th><td data-key="mass">{html.escape(mass_text)}</td></tr>']
-    rows += [
-        f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(_display(settings[k]))}</td></tr>"
-        for k in keys
-    ]
-    notes = settings.get("notes") or []
+    notes = trial.settings.get("notes") or []
     if isinstance(notes, str):
         notes = [notes]
     notes_html = (
@@ -202,75 +238,107 @@ def _settings_block(trial: TrialResult) -> str:
     )
     return (
         f'<p class="source">from the {html.escape(trial.settings_origin)}</p>'
-        f'<div class="wide"><table>{"".join(rows)}</table></div>{notes_html}'
+        f'<table class="facts">{rows}</table>{notes_html}'
     )
 
 
-def _trial_section(index: int, trial: TrialResult, summary: TrialSummary) -> tuple[str, int]:
-    figures = []
-    for draw, caption in FIGURES:
-        encoded = base64.b64encode(draw(trial)).decode("ascii")
-        figures.append(
-            f'<figure><img src="data:image/png;base64,{encoded}" '
-            f'alt="{html.escape(trial.label)}: {html.escape(caption)}">'
-            f"<figcaption>{html.escape(caption)}</figcaption></figure>"
-        )
+def _figure_html(png: bytes, caption: str, label: str) -> str:
+    encoded = base64.b64encode(png).decode("ascii")
+    return (
+        f'<figure><img src="data:image/png;base64,{encoded}" '
+        f'alt="{html.escape(label)}: {html.escape(caption)}">'
+        f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+    )
+
+
+def _trial_section(
+    index: int, trial: TrialResult, summary: TrialSummary, facts: TrialFacts, cycles: dict
+) -> tuple[str, int]:
+    figures = trial_time_figures(trial)
+    if cycles:
+        figures.append(cycle_figure(trial, cycles))
     body = (
         f'<section id="trial-{index}"><h2>{html.escape(trial.label)}</h2>'
+        f"{_facts_block(facts)}"
         f'<p class="source">result file: <code>{html.escape(trial.source)}</code></p>'
-        f"<h3>Summary</h3>{_trial_summary_table(summary)}"
-        f"<h3>Settings and mass</h3>{_settings_block(trial)}"
-        f"<h3>Figures</h3>{''.join(figures)}</section>"
+        f"<h3>Summary</h3>{_trial_summary_table(summary, cycles)}"
+        f"<h3>Figures</h3>{''.join(_figure_html(p, c, trial.label) for p, c in figures)}"
+        f"<h3>Settings of the run</h3>{_settings_block(trial)}</section>"
     )
     return body, len(figures)
 
 
-def _document(
-    trials: Sequence[TrialResult],
-    summaries: Sequence[TrialSummary],
-    sections: Sequence[str],
-    title: str | None,
-) -> str:
+def _document(heading: str, n_trials: int, study: str, sections: Sequence[str]) -> str:
     """The whole HTML document: head with the inline CSS, heading and provenance line, the study
-    table (with several trials), then the trial sections."""
+    part (with several trials), then the trial sections."""
     from ... import __version__
 
-    heading = title or (
-        f"comfusion report: {trials[0].label}"
-        if len(trials) == 1
-        else f"comfusion report: {len(trials)} trials"
-    )
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    study = (
-        f"<h2>Study summary</h2>{_study_table(summaries, trials)}"
-        "<p class=meta>Excursion: range of the fused CoM per lab axis. Speed: norm of the fused "
-        "CoM's mean horizontal velocity. Percentages of all frames.</p>"
-        if len(trials) > 1
-        else ""
-    )
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>{html.escape(heading)}</title><style>{_CSS}</style></head><body>"
         f"<h1>{html.escape(heading)}</h1>"
         f'<p class="meta">Made by comfusion {html.escape(__version__)} on {stamp} from '
-        f"{len(trials)} trial{'s' if len(trials) != 1 else ''}. Positions in metres in the lab "
+        f"{n_trials} trial{'s' if n_trials != 1 else ''}. Positions in metres in the lab "
         "frame; fused = complementary/Kalman estimate, kin = geometric CoM from the markers.</p>"
         f"{study}{''.join(sections)}</body></html>\n"
     )
 
 
+def _study(rows: list, trials: list, cycles: list) -> tuple[str, int]:
+    overlay = overlay_figure(trials, cycles)
+    figure = _figure_html(*overlay, "all trials") if overlay else ""
+    text = (
+        f"<h2>Study summary</h2>{_study_table(rows)}"
+        "<p class=meta>Excursion: range of the fused CoM per lab axis. Speed: norm of the fused "
+        "CoM's mean horizontal velocity. Percentages of all frames. Strides: complete strides "
+        "averaged per side (L, R). Date: see each trial for where it comes from.</p>"
+        f"{figure}"
+    )
+    return text, int(overlay is not None)
+
+
+def _section_job(arguments: tuple) -> tuple[str, int]:
+    return _trial_section(*arguments)
+
+
+def _draw_sections(jobs_arguments: list[tuple], jobs: int | None) -> list[tuple[str, int]]:
+    """Each trial's section, drawn in ``jobs`` worker processes (None: one per CPU, at most one
+    per trial; drawing is nearly all of a report's time) or in this process (1, or one trial,
+    or where processes cannot be forked)."""
+    import multiprocessing
+    import os
+
+    workers = min(jobs or os.cpu_count() or 1, len(jobs_arguments))
+    if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+        return [_section_job(arguments) for arguments in jobs_arguments]
+    from concurrent.futures import ProcessPoolExecutor
+
+    # fork: the workers inherit matplotlib and the read trials (spawn would import them anew).
+    context = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        return list(pool.map(_section_job, jobs_arguments))
+
+
 def build_report(
-    inputs: list[str | Path], output: str | Path, *, title: str | None = None
+    inputs: list[str | Path],
+    output: str | Path,
+    *,
+    title: str | None = None,
+    jobs: int | None = None,
 ) -> ReportSummary:
     """Write ONE self-contained HTML report (inline CSS, figures as base64 PNG) of the result
-    files ``inputs`` (contract CSV with optional sidecar, HDF5 study files, folders of those) to
-    ``output``, atomically.
+    files ``inputs`` (contract CSV with optional sidecars, HDF5 study files, folders of those)
+    to ``output``, atomically.
 
-    Per trial: the fused vs kin CoM per axis against time, the CoM-CoP relation in the horizontal
-    plane, the force profile, the settings and mass used, and the summary numbers of
-    :func:`summarize_trial`; with several trials, a study table with one row per trial first.
-    Horizontal and vertical follow each trial's recorded ``vertical_axis`` (+z by default).
+    Per trial: subject, session date, mass, method and quality flags; the summary numbers of
+    :func:`summarize_trial`; the CoM per axis with the vertical ground reaction, the balance
+    quantities over time and the top view (events and one shading rule on every time panel);
+    the gait-cycle curves per side when the result has gait events or stride summaries; the
+    settings of the run. With several trials, a study table and the cross-trial overlay of the
+    gait cycles first. Horizontal and vertical follow each trial's recorded ``vertical_axis``.
+    ``jobs``: worker processes drawing the trials' figures (None: one per CPU; 1: none).
     Raises :class:`ComfusionError` when matplotlib is missing or an input cannot be read."""
     require_matplotlib()
     output = Path(output)
@@ -280,12 +348,22 @@ def build_report(
         )
     trials = load_results(inputs)
     summaries = [summarize_trial(trial) for trial in trials]
-    sections, n_figures = [], 0
-    for index, (trial, summary) in enumerate(zip(trials, summaries, strict=True), start=1):
-        section, count = _trial_section(index, trial, summary)
-        sections.append(section)
+    facts = [trial_facts(t, s.wrench_complete_pct) for t, s in zip(trials, summaries, strict=True)]
+    cycles = [trial_cycles(trial) for trial in trials]
+    rows = list(zip(trials, summaries, facts, cycles, strict=True))
+    drawn = _draw_sections([(index, *row) for index, row in enumerate(rows, start=1)], jobs)
+    sections = [section for section, _ in drawn]
+    n_figures = sum(count for _, count in drawn)
+    study = ""
+    if len(trials) > 1:
+        study, count = _study(rows, trials, cycles)
         n_figures += count
-    document = _document(trials, summaries, sections, title)
+    heading = title or (
+        f"comfusion report: {trials[0].label}"
+        if len(trials) == 1
+        else f"comfusion report: {len(trials)} trials"
+    )
+    document = _document(heading, len(trials), study, sections)
     with atomic_path(output, suffix=".html.part") as temporary:
         temporary.write_text(document, encoding="utf-8")
     return ReportSummary(

@@ -25,7 +25,9 @@ class TrialSummary:
     ``excursion_mm`` and ``max_fused_minus_kin_mm``: per lab axis (x, y, z), mm; ``speed_m_s``:
     norm of the fused CoM's mean horizontal velocity, m/s; ``duration_s``: time of the last frame
     minus the first; percentages of all frames. NaN where the data do not allow the number.
-    ``vertical_axis``: the trial's vertical (recorded, or +z assumed)."""
+    ``vertical_axis``: the trial's vertical (recorded, or +z assumed). ``velocity_range_m_s``:
+    max - min of the CoM velocity per axis, m/s (None when the result has no velocity);
+    ``n_events``: the gait events of the result."""
 
     label: str
     frames: int
@@ -37,6 +39,8 @@ class TrialSummary:
     max_fused_minus_kin_mm: tuple[float, float, float]
     vertical_axis: VerticalAxis
     mass_kg: float | None
+    velocity_range_m_s: tuple[float, float, float] | None = None
+    n_events: int = 0
 
 
 def recorded_mass(settings: dict) -> float | None:
@@ -74,6 +78,7 @@ def summarize_trial(trial: TrialResult) -> TrialSummary:
     the last frame where it is known, divided by the time between them (the mean of the velocity
     over that span); horizontal is the plane normal to the recorded vertical axis."""
     horizontal = trial.com[:, horizontal_axes(trial.vertical_axis.index)]
+    velocity = trial.derived.get("velocity")
     known = np.flatnonzero(np.all(np.isfinite(horizontal), axis=1))
     speed = math.nan
     if len(known) >= 2 and trial.time[known[-1]] > trial.time[known[0]]:
@@ -92,4 +97,8 @@ def summarize_trial(trial: TrialResult) -> TrialSummary:
         ),
         vertical_axis=trial.vertical_axis,
         mass_kg=recorded_mass(trial.settings or {}),
+        velocity_range_m_s=None
+        if velocity is None
+        else tuple(float(v) for v in column_range(velocity)),
+        n_events=len(trial.events),
     )
