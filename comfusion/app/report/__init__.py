@@ -7,11 +7,15 @@ optional extra, ``comfusion[report]``) on the Agg canvas and embedded as base64 
 inline; the file is written atomically.
 
 Modules, along the way a report is made: reading the result files is the output contract's
-(:mod:`comfusion.results.readers`: ``TrialResult``, ``load_results``); ``summary`` (the summary
-numbers of a trial: ``TrialSummary``, ``summarize_trial``); ``figures`` (matplotlib figures, PNG
-encoding, shading of flight and wrench-incomplete frames); ``html`` (settings block, tables,
-sections, CSS, ``build_report``). Imports ``comfusion.results`` and ``comfusion._shared``; nothing
-of the pipeline.
+(:mod:`comfusion.results.readers`: ``TrialResult``, ``load_results``, with the optional events,
+derived quantities and stride summaries); ``summary`` (the summary numbers of a trial:
+``TrialSummary``, ``summarize_trial``); ``facts`` (subject, date, mass, method, quality flags and
+the labelled settings); ``cycles`` (gait-cycle curves per side from the events, the file's clock);
+``figures`` (time figures with one shading and event rule, the top view, PNG encoding);
+``cycle_figures`` (per-trial gait cycles, the cross-trial overlay); ``html`` (tables, sections,
+CSS for screen and print, ``build_report``). Imports ``comfusion.results``, ``comfusion.events``
+(stride summaries), ``comfusion.options`` (setting labels) and ``comfusion._shared``; nothing of
+the pipeline.
 """
 
 from .html import ReportSummary, build_report

@@ -86,7 +86,7 @@ def encode_png(figure) -> bytes:
         from PIL import Image
 
         palette = Image.fromarray(np.ascontiguousarray(pixels)).quantize(
-            colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+            colors=128, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
         )
     except (ImportError, AttributeError):  # no Pillow, or one older than 9.1: plain RGBA PNG
         figure.savefig(buffer, format="png", dpi=_DPI, metadata={"Software": None})
@@ -235,7 +235,9 @@ def _figure_com_force(trial: TrialResult) -> bytes:
         Line2D([], [], color="#8c564b", linestyle="-.", label="flight threshold"),
     ]
     if mass is not None:
-        key.append(Line2D([], [], color="#555555", linestyle=":", label=f"body weight {mass:g} kg"))
+        key.append(
+            Line2D([], [], color="#555555", linestyle=":", label=f"body weight {mass:.1f} kg")
+        )
     figure, axes = _time_figure(trial, 4, "centre of mass and ground reaction force", key)
     for k in range(3):
         axis, colour = axes[k], AXIS_COLOURS[k]

@@ -54,6 +54,7 @@ table.facts th{width:11em}table.facts{width:100%}
 table.study{table-layout:fixed;width:100%;font-size:.78em}
 table.study th,table.study td{padding:.15em .25em;hyphens:auto}
 table.study th{font-weight:600;text-align:center}table.study td.name{overflow-wrap:anywhere}
+table.study td.n,table.study td.date{white-space:nowrap}
 ul.flags{margin:.3em 0;padding-left:1.2em;color:#8a4b00}
 .wide{overflow-x:auto}figure{margin:1em 0}figure img{max-width:100%;height:auto}
 figcaption{font-size:.85em;color:#444}code{font-size:.9em;overflow-wrap:anywhere}
@@ -63,7 +64,8 @@ body{margin:0;max-width:none;padding:0;font-size:9.5pt}
 h2{margin-top:0}section{break-before:page}
 .wide{overflow:visible}table{width:100%;table-layout:fixed}
 td{overflow-wrap:break-word}thead{display:table-header-group}
-table.study{font-size:7pt}
+table.study{font-size:6.5pt}table.study th,table.study td{padding:.1em .2em}
+h3{break-after:avoid}
 tr,figure,table.facts{break-inside:avoid}
 figure img{max-height:225mm;width:auto;max-width:100%}
 a{color:inherit;text-decoration:none}
@@ -145,17 +147,28 @@ def _trial_summary_table(summary: TrialSummary, cycles: dict[str, SideCycle]) ->
 # text cells). Fixed widths that add up to 100 % and cells that wrap between words (trial
 # names anywhere) keep it inside 186 mm, A4's width within the print margins.
 _STUDY_NUMBERS = (
-    ("dur. (s)", 5.5, "duration_s"),
+    ("dur. (s)", 5.0, "duration_s"),
     ("speed (m/s)", 5.5, "speed_m_s"),
-    ("x", 5.4, "excursion_x_mm"),
-    ("y", 5.4, "excursion_y_mm"),
-    ("z", 5.4, "excursion_z_mm"),
-    ("contact (%)", 5.8, "contact_pct"),
+    ("x", 6.0, "excursion_x_mm"),
+    ("y", 6.0, "excursion_y_mm"),
+    ("z", 6.0, "excursion_z_mm"),
+    ("contact (%)", 5.5, "contact_pct"),
     ("wrench compl. (%)", 6.2, "wrench_complete_pct"),
-    ("x", 4.4, "max_fused_kin_x_mm"),
-    ("y", 4.4, "max_fused_kin_y_mm"),
-    ("z", 4.4, "max_fused_kin_z_mm"),
-    ("events", 5.4, "events"),
+    ("x", 4.6, "max_fused_kin_x_mm"),
+    ("y", 4.6, "max_fused_kin_y_mm"),
+    ("z", 4.6, "max_fused_kin_z_mm"),
+    ("events", 5.0, "events"),
+)
+# The methods as the study table names them (the legend under it spells them out).
+_METHOD_SHORT = {
+    "complementary": "compl.",
+    "kalman": "Kalman",
+    "masuya": "Masuya",
+    "kinematic": "kin.",
+}
+STUDY_LEGEND = (
+    "Method: compl. = complementary filter, Kalman = classical Kalman filter, Masuya = Kalman "
+    "filter of Masuya & Sugihara, kin. = kinematic CoM only."
 )
 
 
@@ -163,7 +176,7 @@ def _study_table(rows: Sequence[tuple[TrialResult, TrialSummary, TrialFacts, dic
     """One row per trial: name, subject (when any trial records one), date, mass, method, the
     summary numbers, events and strides averaged per side."""
     subjects = any(facts.subject_origin.startswith("recorded") for _, _, facts, _ in rows)
-    text_widths = [("trial", 13.0), ("date", 8.4), ("mass (kg)", 5.2), ("method", 10.5)]
+    text_widths = [("trial", 12.0), ("date", 9.0), ("mass (kg)", 5.0), ("method", 7.0)]
     if subjects:
         text_widths.insert(1, ("subject", 9.0))
     widths = [w for _, w in text_widths] + [w for _, w, _ in _STUDY_NUMBERS] + [6.4]
@@ -179,11 +192,12 @@ def _study_table(rows: Sequence[tuple[TrialResult, TrialSummary, TrialFacts, dic
     for index, (trial, summary, facts, cycles) in enumerate(rows, start=1):
         cells = _summary_cells(summary)
         method = (trial.settings or {}).get("method") or "unknown"
+        method = _METHOD_SHORT.get(str(method), str(method))
         subject = f"<td>{html.escape(facts.subject)}</td>" if subjects else ""
         body.append(
             f'<tr data-trial="{html.escape(summary.label)}"><td class=name>'
             f'<a href="#trial-{index}">{html.escape(summary.label)}</a></td>{subject}'
-            f"<td>{html.escape(facts.date)}</td>"
+            f"<td class=date>{html.escape(facts.date)}</td>"
             + _cell("mass_kg", summary.mass_kg, 1)
             + f"<td>{html.escape(str(method))}</td>"
             + "".join(cells[key] for _, _, key in _STUDY_NUMBERS)
@@ -293,7 +307,8 @@ def _study(rows: list, trials: list, cycles: list) -> tuple[str, int]:
         f"<h2>Study summary</h2>{_study_table(rows)}"
         "<p class=meta>Excursion: range of the fused CoM per lab axis. Speed: norm of the fused "
         "CoM's mean horizontal velocity. Percentages of all frames. Strides: complete strides "
-        "averaged per side (L, R). Date: see each trial for where it comes from.</p>"
+        "averaged per side (L, R). Date: see each trial for where it comes from. "
+        f"{STUDY_LEGEND}</p>"
         f"{figure}"
     )
     return text, int(overlay is not None)
