@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import re
 import warnings
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -333,9 +334,14 @@ def test_facts_say_where_the_subject_and_date_come_from(tmp_path):
     assert "not at its recorded path" in facts.date_origin
     source = tmp_path / "walk.c3d"
     source.write_bytes(b"")
-    dated = TrialResult(**{**_fields(trial), "settings": record() | {"source": str(source)}})
-    facts = trial_facts(dated, 80.0)
+    empty_sha256 = "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+    made_from = record() | {"source": str(source), "source_sha256": empty_sha256}
+    facts = trial_facts(TrialResult(**{**_fields(trial), "settings": made_from}), 80.0)
     assert facts.date_origin == "modification date of the trial file walk.c3d"
+    assert facts.date == datetime.fromtimestamp(source.stat().st_mtime, UTC).strftime("%Y-%m-%d")
+    source.write_bytes(b"another trial")  # a different file at the recorded path: no date
+    facts = trial_facts(TrialResult(**{**_fields(trial), "settings": made_from}), 80.0)
+    assert facts.date == "unknown" and "SHA-256" in facts.date_origin
     recorded = record() | {"subject": "Jo", "session_date": "2024-03-01"}
     facts = trial_facts(TrialResult(**{**_fields(trial), "settings": recorded}), 30.0)
     assert (facts.subject, facts.date) == ("Jo", "2024-03-01")

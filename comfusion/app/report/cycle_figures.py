@@ -8,6 +8,7 @@ side is a dashed vertical line. The CoM is shown in mm about each stride's own p
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -91,8 +92,12 @@ def overlay_figure(
     from matplotlib import colormaps
 
     palette = colormaps["tab20" if len(shown) > 10 else "tab10"]
-    figure, axes = new_figure(8.0, 7.6, rows=3, columns=len(names), sharex=True, layout=None)
-    figure.subplots_adjust(left=0.1, right=0.98, top=0.95, bottom=0.2, wspace=0.28, hspace=0.1)
+    key_in = 0.55 + 0.16 * math.ceil(len(shown) / 3)  # the key of trials under the panels
+    height = 6.2 + key_in
+    figure, axes = new_figure(8.0, height, rows=3, columns=len(names), sharex=True, layout=None)
+    figure.subplots_adjust(
+        left=0.1, right=0.98, top=1 - 0.4 / height, bottom=key_in / height, wspace=0.28, hspace=0.1
+    )
     handles = []
     for index, (trial, by_side) in enumerate(shown):
         colour = palette(index % palette.N)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..._shared.files import file_sha256
 from ...options import Options, setting_info
 from ...results.readers import TrialResult
 from .summary import recorded_mass
@@ -177,14 +178,19 @@ def _session_date(trial: TrialResult, settings: dict) -> tuple[str, str]:
     if recorded:
         return str(recorded), "recorded in the result's provenance"
     source = settings.get("source")
-    if source:
-        try:
-            stamp = Path(str(source)).stat().st_mtime
-        except OSError:
-            return "unknown", f"the trial file {Path(str(source)).name} is not at its recorded path"
-        day = datetime.fromtimestamp(stamp, UTC).strftime("%Y-%m-%d")
-        return day, f"modification date of the trial file {Path(str(source)).name}"
-    return "unknown", "the result records no trial file"
+    if not source:
+        return "unknown", "the result records no trial file"
+    path = Path(str(source))
+    try:
+        stamp = path.stat().st_mtime
+        # The date of the file the result was made from, not of another one at that path.
+        same = settings.get("source_sha256") in (None, file_sha256(path))
+    except OSError:
+        return "unknown", f"the trial file {path.name} is not at its recorded path"
+    if not same:
+        return "unknown", f"the file at the recorded path {path.name} is not the trial's (SHA-256)"
+    day = datetime.fromtimestamp(stamp, UTC).strftime("%Y-%m-%d")
+    return day, f"modification date of the trial file {path.name}"
 
 
 def trial_facts(trial: TrialResult, wrench_complete_pct: float) -> TrialFacts:

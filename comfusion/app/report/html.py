@@ -320,13 +320,14 @@ def _section_job(arguments: tuple) -> tuple[str, int]:
 
 def _draw_sections(jobs_arguments: list[tuple], jobs: int | None) -> list[tuple[str, int]]:
     """Each trial's section, drawn in ``jobs`` worker processes (None: one per CPU, at most one
-    per trial; drawing is nearly all of a report's time) or in this process (1, or one trial,
-    or where processes cannot be forked)."""
+    per trial; drawing is nearly all of a report's time) or in this process (1, one trial, or
+    not Linux: forking a process that has loaded matplotlib is safe only there)."""
     import multiprocessing
     import os
+    import sys
 
     workers = min(jobs or os.cpu_count() or 1, len(jobs_arguments))
-    if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+    if workers <= 1 or not sys.platform.startswith("linux"):
         return [_section_job(arguments) for arguments in jobs_arguments]
     from concurrent.futures import ProcessPoolExecutor
 
