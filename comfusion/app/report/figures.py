@@ -86,7 +86,7 @@ def encode_png(figure) -> bytes:
         from PIL import Image
 
         palette = Image.fromarray(np.ascontiguousarray(pixels)).quantize(
-            colors=128, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
+            colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
         )
     except (ImportError, AttributeError):  # no Pillow, or one older than 9.1: plain RGBA PNG
         figure.savefig(buffer, format="png", dpi=_DPI, metadata={"Software": None})
