@@ -40,6 +40,9 @@ _HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 # The vertical when a result does not record one it names: +z, assumed (not detected).
 _ASSUMED_VERTICAL = VerticalAxis(2, 1, False, math.nan)
+# The optional items of the shared output contract as the report reads them. Their home is
+# .contract, where the outputs side writes them from: once it defines these names and the
+# sidecar naming there, these four constants should be imported from it instead.
 # The derived quantities of ``--balance``: HDF5 dataset -> the CSV columns that hold it.
 DERIVED = {
     "velocity": ("vel_x", "vel_y", "vel_z"),
