@@ -123,7 +123,11 @@ class Options:
         None, "--mass", "Body mass (overrides every other source).", unit="kg"
     )
     static: str | None = _setting(
-        None, "--static", "Standing trial to weigh the subject on.", record="static"
+        None,
+        "--static",
+        "Standing trial to weigh the subject on.",
+        record="static",
+        label="static (weighing) trial",
     )
     table: str = _setting(
         "dumas", "--table", "Segment table.", choices=TABLES, record="table", label="table"

@@ -325,6 +325,9 @@ def test_settings_are_labelled_with_units_and_the_crossovers_used():
         assert "_" not in label, label  # no raw keys (f1_hz, crossovers_hz, ...)
         assert "None" not in value, (label, value)
     assert crossovers_text(record()) == "f1 4 Hz, f2 0.4 Hz (every axis)"
+    kalman = record() | {"method": "kalman", "crossover": "auto", "crossovers_hz": None}
+    assert crossovers_text(kalman).startswith("none (a Kalman filter")
+    assert dict(settings_rows(kalman))["crossover choice"].startswith("not used by this method")
 
 
 def test_facts_say_where_the_subject_and_date_come_from(tmp_path):

@@ -109,9 +109,12 @@ def humanise(value, unit: str | None = None) -> str:
 def crossovers_text(settings: dict) -> str:
     """The crossovers the run used, per axis (f1 / f2 Hz): the recorded ``crossovers_hz`` (what
     auto chose), else the fixed ``f1_hz``/``f2_hz``; "none" for the kinematic method."""
-    if settings.get("method") == "kinematic":
+    method = settings.get("method")
+    if method == "kinematic":
         return "none (no fusion)"
     used = settings.get("crossovers_hz")
+    if method in ("kalman", "masuya") and not used:
+        return "none (a Kalman filter weighs the signals by their noise, not by crossovers)"
     if isinstance(used, dict) and used:
         parts = []
         for axis, pair in used.items():
@@ -141,14 +144,8 @@ def settings_rows(settings: dict) -> list[tuple[str, str]]:
         if key == "crossovers_hz":
             rows.append(("crossovers used (f1 / f2)", crossovers_text(settings)))
             continue
-        if key == "crossover" and value not in _FIXED_CROSSOVERS:
-            text = f"{value} (chosen from the trial's error spectra; values below)"
-            if "crossovers_hz" not in settings:
-                text = f"{value}; f1 {settings.get('f1_hz')} / f2 {settings.get('f2_hz')} Hz"
-            rows.append((labels[key][0], text))
-            continue
         if key == "crossover":
-            rows.append((labels[key][0], f"fixed: {crossovers_text(settings)}"))
+            rows.append((labels[key][0], _crossover_choice(settings)))
             continue
         label, unit = labels.get(key) or _DECIDED.get(key) or _guess_label(key)
         if key == "method":
@@ -164,6 +161,18 @@ def settings_rows(settings: dict) -> list[tuple[str, str]]:
             text = humanise(value, unit)
         rows.append((label, text))
     return rows
+
+
+def _crossover_choice(settings: dict) -> str:
+    value = settings.get("crossover")
+    if settings.get("method") in ("kalman", "masuya", "kinematic"):
+        return f"not used by this method (recorded: {value})"
+    if value in _FIXED_CROSSOVERS:
+        return f"fixed: {crossovers_text(settings)}"
+    recorded = isinstance(settings.get("crossovers_hz"), dict)
+    return f"{value} (chosen from the trial's error spectra; " + (
+        "the values used are below)" if recorded else "the values used are not recorded)"
+    )
 
 
 def _guess_label(key: str) -> tuple[str, str | None]:
