@@ -256,6 +256,6 @@ def _flags(trial: TrialResult, settings: dict, wrench_complete_pct: float) -> li
     for note in settings.get("notes") or []:
         if "kinematic CoM" in str(note) and "NaN" not in str(note):
             flags.append(str(note))
-    if not trial.events:
+    if not trial.events and not trial.strides:
         flags.append("no gait events in the result: no gait-cycle curves")
     return flags

@@ -61,7 +61,7 @@ figcaption{font-size:.85em;color:#444}code{font-size:.9em;overflow-wrap:anywhere
 @page{margin:12mm}
 @media print{
 body{margin:0;max-width:none;padding:0;font-size:9.5pt}
-h2{margin-top:0}section{break-before:page}
+h2{margin-top:0}section{break-before:page}#made+section{break-before:auto}
 .wide{overflow:visible}table{width:100%;table-layout:fixed}
 td{overflow-wrap:break-word}thead{display:table-header-group}
 table.study{font-size:6.5pt}table.study th,table.study td{padding:.1em .2em}
@@ -293,7 +293,7 @@ def _document(heading: str, n_trials: int, study: str, sections: Sequence[str]) 
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>{html.escape(heading)}</title><style>{_CSS}</style></head><body>"
         f"<h1>{html.escape(heading)}</h1>"
-        f'<p class="meta">Made by comfusion {html.escape(__version__)} on {stamp} from '
+        f'<p class="meta" id="made">Made by comfusion {html.escape(__version__)} on {stamp} from '
         f"{n_trials} trial{'s' if n_trials != 1 else ''}. Positions in metres in the lab "
         "frame; fused = complementary/Kalman estimate, kin = geometric CoM from the markers.</p>"
         f"{study}{''.join(sections)}</body></html>\n"
