@@ -143,9 +143,9 @@ def _trial_summary_table(summary: TrialSummary, cycles: dict[str, SideCycle]) ->
     )
 
 
-# The study table's columns: (header, width in % of the page, summary cell key or None for the
-# text cells). Fixed widths that add up to 100 % and cells that wrap between words (trial
-# names anywhere) keep it inside 186 mm, A4's width within the print margins.
+# The study table's number columns: (header, relative width, summary cell key). With the text
+# columns' widths they are scaled to 100 %: fixed widths and cells that wrap between words
+# (trial names anywhere) keep the table inside 186 mm, A4's width within the print margins.
 _STUDY_NUMBERS = (
     ("dur. (s)", 5.0, "duration_s"),
     ("speed (m/s)", 5.5, "speed_m_s"),
