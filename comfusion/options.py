@@ -22,6 +22,7 @@ __all__ = [
     "CROSSOVERS",
     "FLIGHT_THRESHOLD_N",
     "HIPS",
+    "KIN_CALIBRATIONS",
     "METHODS",
     "MODES",
     "SEXES",
@@ -38,6 +39,9 @@ CROSSOVERS = ("auto", "fixed", "paper", "prior", "optimal")
 TABLES = ("dumas", "deleva")
 SEXES = ("male", "female")
 HIPS = ("harrington", "davis")
+# offset: the kinematic CoM is calibrated on the plates (a body-fixed horizontal offset) wherever
+# it stands in for them; off: raw kin stands in (comfusion.fusion.calibration).
+KIN_CALIBRATIONS = ("offset", "off")
 # The points the C3D copy adds (fused, kinematic): Plug-in Gait's name for the CoM, and ours.
 C3D_COM_LABELS = "CentreOfMass,CentreOfMassKin"
 # |f| below this (N) is flight: the central axis is undefined (paper, section VI-B).
@@ -157,6 +161,30 @@ class Options:
         unit="frames",
         record="max_gap_frames",
         label="gaps filled up to",
+    )
+    kin_calibration: str = _setting(
+        "offset",
+        "--kin-calibration",
+        "offset: where the kinematic CoM stands in for the plates (flight, hand-over edges, "
+        "frames off the plates) it is corrected by its horizontal error measured on the "
+        "wrench-complete frames, a body-fixed offset in the heading frame; off: raw kin.",
+        choices=KIN_CALIBRATIONS,
+        record="kin_calibration",
+        label="kinematic calibration",
+    )
+    calibration: str | None = _setting(
+        None,
+        "--calibration",
+        "A calibration kept with --save-calibration from another trial of the same subject, "
+        "combined with this trial's own evidence (inverse-variance weighting).",
+        record="calibration_file",
+        label="calibration file",
+    )
+    save_calibration: str | None = _setting(
+        None,
+        "--save-calibration",
+        "Write the calibration learnt on this trial (JSON: offset, its uncertainty, the "
+        "subject and model) to FILE, for --calibration on other trials of the subject.",
     )
     components: bool = _setting(
         False, "--components", "Also output the three filtered contributions."

@@ -7,6 +7,9 @@ steps that scripts and tests can call one by one.
 4. :func:`plate_cues` — ``acc`` = f/m - g (m/s²) and ``cp``, the central axis at kin's height (m).
 5. :func:`fusion_inputs` — what the estimator is given: gaps bridged, and kin's own signals where
    the wrench does not describe the body, so that nothing of a wrong wrench is integrated.
+   :func:`calibrate_kinematics` — kin's horizontal error measured by the plates on the
+   wrench-complete frames (``comfusion.fusion.calibration``), optionally with a kept calibration,
+   and ``kin_cal``, which stands in for the plates wherever kin did.
 6. :func:`fuse` — the chosen estimator (complementary, Kalman, Masuya) -> fused CoM.
 7. :func:`hand_over` — back to kin where the wrench is incomplete, smoothly at the edges.
 
@@ -28,6 +31,7 @@ from ._shared.arrays import dilate, interpolate_nan, missing_rows, second_differ
 from ._shared.constants import GRAVITY
 from ._shared.filtering import lowpass
 from .errors import ComfusionError, DataWarning
+from .fusion.calibration import KinOffset
 from .io import Trial, read_trial
 from .options import Options
 from .plates.central_axis import central_axis_at_height
@@ -53,15 +57,18 @@ from .plates.vertical import VerticalAxis
 __all__ = [
     "ContactState",
     "Estimate",
+    "KinCalibration",
     "Fused",
     "FusionInputs",
     "contact_and_mass",
     "estimate",
     "estimate_trial",
+    "calibrate_kinematics",
     "fuse",
     "fusion_inputs",
     "hand_over",
     "handover_weight",
+    "kept_calibration",
     "kinematic_com",
     "plate_cues",
     "static_mass",
@@ -116,6 +123,10 @@ class Estimate:
     segment_names: tuple[str, ...] = ()
     segment_com: np.ndarray | None = None  # (n, S, 3) m, with Options(segments=True)
     segment_mass_kg: np.ndarray | None = None  # (S,) kg, from the mass used
+    kin_cal: np.ndarray | None = None  # (n, 3) m, kin with the plate calibration applied
+    kin_correction: KinOffset | None = None  # what kin_cal applies (None: nothing to apply)
+    kin_learnt: KinOffset | None = None  # the offset this trial's own plates gave
+    calibration_subject: dict | None = None  # who and which model the calibration is of
 
     @property
     def n_frames(self) -> int:
@@ -266,6 +277,133 @@ def plate_cues(
             contact[:, None], central_axis_at_height(kin, signals.force, signals.moment, up), kin
         )
     return acc, np.where(np.isfinite(cp), cp, kin)
+
+
+@dataclass(frozen=True)
+class KinCalibration:
+    """``kin_cal`` (n, 3) m: kin with its plate-measured horizontal error removed (equal to kin
+    where nothing is applied); ``correction`` the offset applied (None: none could be
+    estimated or read), ``learnt`` the trial's own evidence alone (what ``--save-calibration``
+    keeps), ``subject`` who and which model it is of, ``note`` one line saying what was done."""
+
+    kin_cal: np.ndarray
+    correction: KinOffset | None
+    learnt: KinOffset | None
+    subject: dict
+    note: str | None
+
+
+def calibrate_kinematics(
+    trial: Trial,
+    options: Options,
+    body,
+    cp: np.ndarray | None,
+    force: np.ndarray | None,
+    used: np.ndarray | None,
+    up: VerticalAxis,
+    mass_kg: float | None,
+) -> KinCalibration:
+    """The plate calibration of the kinematic CoM ``body.com`` (a KinematicCoM): its offset in
+    the heading frame from ``cp`` (n, 3) m and the vertical of ``force`` (n, 3) N over the
+    ``used`` frames (wrench complete, in contact, kin present; None: no plates), combined with
+    ``options.calibration`` when given (ComfusionError when that file is not of this subject
+    and model), applied on every frame where it is supported."""
+    from .fusion import calibration as cal
+
+    kin = body.com
+    subject = _calibration_subject(trial, options, body, mass_kg)
+    raw = KinCalibration(kin, None, None, subject, None)
+    if options.kin_calibration == "off":
+        return raw
+    fs = trial.point_rate_hz
+    hips = body.joint_centres
+    axes, frame = cal.heading_axes(hips.get("LHJC"), hips.get("RHJC"), up.unit, fs)
+    learnt = None
+    if used is not None and cp is not None and force is not None:
+        learnt = cal.estimate_offset(kin, cp, force @ up.unit, used & ~missing_rows(kin), axes, fs)
+    offset = learnt
+    if options.calibration:
+        record = _calibration_record(options.calibration)
+        name = Path(options.calibration).name
+        try:
+            cal.check_compatible(record, subject)
+            kept = cal.offset_from_record(record, name)
+        except ComfusionError as error:
+            raise ComfusionError(f"--calibration {name}: {error.cause}") from None
+        offset = cal.combine(learnt, kept)
+    if offset is None:
+        note = (
+            "the plate calibration of kin is not applied: fewer than "
+            f"{cal.MIN_COMPLETE_S:g} s of wrench-complete contact"
+        )
+        return KinCalibration(kin, None, None, subject, note)
+    what = "the plate calibration of kin" + (" (lab axes: no hips)" if frame == "lab" else "")
+    offset = cal.decide(offset, what)
+    kin_cal = cal.apply_offset(kin, axes, offset.applied_m)
+    return KinCalibration(kin_cal, offset, learnt, subject, offset.note)
+
+
+def kept_calibration(estimate: Estimate, source: dict) -> dict:
+    """The JSON-ready record ``--save-calibration`` keeps of ``estimate``: the offset its own
+    plates gave (heading frame, mm, with its standard error), the subject and model, and
+    ``source`` (trial, SHA-256, version). ComfusionError when the plates gave none."""
+    from .fusion.calibration import MIN_COMPLETE_S, calibration_record
+
+    if estimate.kin_learnt is None:
+        raise ComfusionError(
+            f"nothing to save with --save-calibration: the trial has fewer than "
+            f"{MIN_COMPLETE_S:g} s of wrench-complete contact to calibrate its kinematics on"
+        )
+    return calibration_record(estimate.kin_learnt, estimate.calibration_subject or {}, source)
+
+
+@functools.lru_cache(maxsize=16)
+def _calibration_text(path: str) -> str:
+    try:
+        return Path(path).read_text()
+    except OSError as error:
+        raise ComfusionError(f"cannot read the calibration: {error.strerror}", path) from None
+
+
+def _calibration_record(path: str) -> dict:
+    import json
+
+    try:
+        record = json.loads(_calibration_text(path))
+    except ValueError:
+        raise ComfusionError("the calibration is not JSON", path) from None
+    if not isinstance(record, dict):
+        raise ComfusionError("the calibration is not a JSON object", path)
+    return record
+
+
+def _calibration_subject(trial: Trial, options: Options, body, mass_kg: float | None) -> dict:
+    """Who and which model a calibration is of: mass (kg), stature (m), the marker labels the
+    marker set knows, table, sex, hip rule and marker set."""
+    from .body.markersets import load_markerset
+    from .io import strip_prefix
+
+    labels = sorted({strip_prefix(label) for label in trial.labels})
+    try:
+        known = load_markerset(body.markerset)
+        names = {
+            spec.split("#")[0].casefold()
+            for alternatives in known.landmarks.values()
+            for alternative in alternatives
+            for spec in alternative
+        }
+        labels = [label for label in labels if label.casefold() in names] or labels
+    except ComfusionError:  # a set read from a file that has moved: every label
+        pass
+    return {
+        "mass_kg": mass_kg,
+        "height_m": trial.subject.height_m,
+        "markerset": body.markerset,
+        "labels": labels,
+        "table": options.table,
+        "sex": options.sex,
+        "hip": body.hip,
+    }
 
 
 # ----------------------------------------------------------------------------------------------
@@ -495,12 +633,27 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         if offset_note:
             notes.append(offset_note)
     acc, cp = plate_cues(signals, kin, state.contact, state.mass_kg)
+    calibration = calibrate_kinematics(
+        trial,
+        options,
+        body,
+        cp,
+        signals.force,
+        state.complete & state.contact,
+        signals.up,
+        state.mass_kg,
+    )
+    if calibration.note:
+        notes.append(calibration.note)
+    kin_cal = calibration.kin_cal
+    if calibration.correction is not None:  # kin_cal stands in for the plates, in flight too
+        acc, cp = plate_cues(signals, kin_cal, state.contact, state.mass_kg)
     components = crossovers = None
     if options.method == "kinematic":
         com = kin.copy()
     else:
         inputs = fusion_inputs(
-            kin,
+            kin_cal,
             acc,
             cp,
             state.complete,
@@ -547,6 +700,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         components=components,
         notes=tuple(notes),
         crossovers_hz=crossovers,
+        calibration=calibration,
     )
 
 
@@ -581,6 +735,11 @@ def _kinematic_only(
     mass, source, mass_notes = resolve_mass(
         trial, given_kg=options.mass_kg, static=static_mass(options)
     )
+    # a kept calibration still corrects kin where kin stands in (no plates to learn from)
+    calibration = calibrate_kinematics(trial, options, body, None, None, None, up, mass)
+    if calibration.correction is not None:
+        mass_notes = [*mass_notes, calibration.note]
+    stand_in = calibration.kin_cal if options.method != "kinematic" else body.com
     n = trial.n_frames
     nan3 = np.full((n, 3), np.nan)
     no = np.zeros(n, dtype=bool)
@@ -588,7 +747,7 @@ def _kinematic_only(
         trial,
         replace(options, method="kinematic"),
         body,
-        com=body.com.copy(),
+        com=stand_in.copy(),
         cp=body.com.copy(),
         acc=nan3,
         grf=nan3,
@@ -599,10 +758,13 @@ def _kinematic_only(
         mass_source=source,
         vertical_axis=up,
         notes=tuple(notes + mass_notes),
+        calibration=calibration,
     )
 
 
-def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
+def _estimate(
+    trial: Trial, options: Options, body, calibration: KinCalibration, **fields
+) -> Estimate:
     """An Estimate with the fields every branch shares filled in."""
     if options.segments:
         mass = fields.get("mass_kg")
@@ -620,6 +782,10 @@ def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
         markerset=body.markerset,
         point_rate_hz=trial.point_rate_hz,
         analog_rate_hz=trial.analog_rate_hz,
+        kin_cal=calibration.kin_cal,
+        kin_correction=calibration.correction,
+        kin_learnt=calibration.learnt,
+        calibration_subject=calibration.subject,
         **fields,
     )
 

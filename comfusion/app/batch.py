@@ -260,6 +260,10 @@ def process_task(task: Task) -> TaskResult:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", DataWarning)
             result_estimate = estimate(task.trial, task.options)
+            if task.options.save_calibration:
+                from ..results.provenance import write_calibration
+
+                write_calibration(result_estimate, task.options.save_calibration)
             if task.output is None and not task.return_estimate:
                 text = csv_text(result_estimate)  # -o -: the parent writes it to its stdout
             elif task.output is not None:

@@ -170,6 +170,8 @@ def _plan(inputs, output, fmt, options, controls):
     trials = expand_inputs(read_input_list(inputs))
     if not trials:
         raise ComfusionError("no C3D trials found in " + " ".join(inputs))
+    if options.save_calibration and len(trials) > 1:
+        raise ComfusionError(f"--save-calibration keeps one trial's calibration, not {len(trials)}")
     tasks, study = plan_tasks(trials, output, fmt, options)
     groups = None
     if study is not None and not controls.overwrite:

@@ -14,6 +14,7 @@ from pathlib import Path
 from ..options import Options, setting_info
 
 __all__ = [
+    "CALIBRATED_VECTORS",
     "CSV_COLUMNS",
     "DECIMALS",
     "FORMATS",
@@ -38,6 +39,9 @@ CSV_COLUMNS = [
     "contact",
     "wrench_complete",
 ]
+# Columns after the contract's header: the plate-calibrated kinematic CoM (kin where no
+# correction is applied; comfusion.fusion.calibration).
+CALIBRATED_VECTORS = ("kin_cal",)
 # Units of every dataset and column family.
 UNITS = {
     "frame": "1",
@@ -48,13 +52,16 @@ UNITS = {
     "cop": "m",
     "acc": "m/s^2",
     "grf": "N",
+    "kin_cal": "m",
 }
 # Decimals per quantity in the CSV: 1 µm for positions, 1e-5 m/s² for accelerations, 1 mN for
 # forces ("part": the filtered contributions of --components).
-DECIMALS = {"time": 6, "com": 6, "kin": 6, "cp": 6, "cop": 6, "acc": 5, "grf": 3, "part": 6}
+DECIMALS = {
+    "time": 6, "com": 6, "kin": 6, "cp": 6, "cop": 6, "acc": 5, "grf": 3, "part": 6, "kin_cal": 6,
+}  # fmt: skip
 # HDF5: one group per trial holding these datasets (vectors N x 3, masks int8).
 HDF5_VECTORS = ("time", *VECTORS)
-HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete")
+HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete", *CALIBRATED_VECTORS)
 # Group attributes that tell whether a group is current: a rerun with the same settings skips a
 # trial whose group has its fingerprint and its source's mtime (or, if touched, SHA-256).
 HDF5_FRESHNESS = ("fingerprint", "source_sha256", "source_mtime_ns")
@@ -75,6 +82,7 @@ _DECIDED_KEYS = (
     "analog_rate_hz",
     "vertical_axis",
     "segment_mass_kg",
+    "kin_correction",
 )
 _SETTING_KEYS = tuple(
     info.record

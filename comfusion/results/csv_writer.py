@@ -14,7 +14,7 @@ import numpy as np
 
 from .._shared.files import atomic_path
 from ..pipeline import Estimate
-from .contract import DECIMALS, VECTORS
+from .contract import CALIBRATED_VECTORS, DECIMALS, VECTORS
 
 __all__ = ["csv_text", "estimate_columns", "estimate_table", "write_csv"]
 
@@ -32,6 +32,11 @@ def estimate_columns(estimate: Estimate) -> list[tuple[str, np.ndarray, int | No
             columns.append((f"{name}_{axis}", column, DECIMALS[name]))
     columns.append(("contact", estimate.contact.astype(np.int8), None))
     columns.append(("wrench_complete", estimate.wrench_complete.astype(np.int8), None))
+    for name in CALIBRATED_VECTORS:
+        values = getattr(estimate, name)
+        if values is not None:
+            for axis, column in zip("xyz", values.T, strict=True):
+                columns.append((f"{name}_{axis}", column, DECIMALS[name]))
     for name, values in (estimate.components or {}).items():
         for axis, column in zip("xyz", values.T, strict=True):
             columns.append((f"{name}_{axis}", column, DECIMALS["part"]))

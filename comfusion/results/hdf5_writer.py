@@ -22,7 +22,7 @@ import numpy as np
 from .._shared.files import atomic_path, file_lock
 from ..errors import ComfusionError
 from ..pipeline import Estimate
-from .contract import HDF5_FRESHNESS, HDF5_VECTORS, UNITS
+from .contract import CALIBRATED_VECTORS, HDF5_FRESHNESS, HDF5_VECTORS, UNITS
 from .provenance import provenance
 
 __all__ = ["current_groups", "write_hdf5"]
@@ -48,6 +48,10 @@ def _write_group(handle, estimate: Estimate, record: dict, name: str) -> None:
         group.create_dataset(key, data=getattr(estimate, key), compression="gzip", shuffle=True)
     group.create_dataset("contact", data=estimate.contact.astype(np.int8))
     group.create_dataset("wrench_complete", data=estimate.wrench_complete.astype(np.int8))
+    for key in CALIBRATED_VECTORS:
+        if getattr(estimate, key) is not None:
+            values = getattr(estimate, key)
+            group.create_dataset(key, data=values, compression="gzip", shuffle=True)
     for key, values in (estimate.components or {}).items():
         group.create_dataset(key, data=values, compression="gzip", shuffle=True)
     if estimate.segment_com is not None:
@@ -57,11 +61,12 @@ def _write_group(handle, estimate: Estimate, record: dict, name: str) -> None:
         segments.attrs["units"] = "m"
         segments.attrs["segment_names"] = list(estimate.segment_names)
     for key, unit in UNITS.items():
-        group[key].attrs["units"] = unit
+        if key in group:
+            group[key].attrs["units"] = unit
     for key, value in record.items():
         if key != "units":
             group.attrs[key] = _attribute(value)
-    group.attrs["units"] = "frame 1; time s; com kin cp cop m; acc m/s^2; grf N"
+    group.attrs["units"] = "frame 1; time s; com kin cp cop kin_cal m; acc m/s^2; grf N"
     group.attrs["source_mtime_ns"] = _mtime_ns(estimate.path)
 
 

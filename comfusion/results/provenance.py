@@ -15,7 +15,7 @@ from .._shared.files import atomic_path, file_sha256
 from ..pipeline import Estimate
 from .contract import PROVENANCE_KEYS, UNITS, sidecar_path
 
-__all__ = ["provenance", "write_sidecar"]
+__all__ = ["provenance", "write_calibration", "write_sidecar"]
 
 
 def _per_axis(crossovers: np.ndarray | None) -> dict | None:
@@ -57,6 +57,9 @@ def provenance(estimate: Estimate, fingerprint: str | None = None) -> dict:
         "analog_rate_hz": estimate.analog_rate_hz,
         "vertical_axis": estimate.vertical_axis.label,
         "segment_mass_kg": _segment_masses(estimate),
+        "kin_correction": None
+        if estimate.kin_correction is None
+        else estimate.kin_correction.summary(),
         "units": {
             "position": UNITS["com"],
             "acceleration": UNITS["acc"],
@@ -74,3 +77,24 @@ def write_sidecar(output: str | Path, record: dict) -> Path:
     with atomic_path(sidecar) as temporary:
         temporary.write_text(json.dumps(record, indent=2, default=str, allow_nan=False) + "\n")
     return sidecar
+
+
+def write_calibration(estimate: Estimate, destination: str | Path) -> Path:
+    """Write the calibration learnt on ``estimate``'s trial (``run --save-calibration``): the
+    heading-frame offset of its kinematic CoM and its standard error, the subject and model it
+    is of, the source trial and its SHA-256, the comfusion version (JSON, atomically).
+    ComfusionError when the trial's plates gave no offset to keep."""
+    from .. import __version__
+    from ..pipeline import kept_calibration
+
+    source = {
+        "source": str(estimate.path),
+        "source_sha256": file_sha256(estimate.path) if Path(estimate.path).exists() else None,
+        "comfusion_version": __version__,
+        "frames": estimate.n_frames,
+    }
+    record = kept_calibration(estimate, source)
+    destination = Path(destination)
+    with atomic_path(destination) as temporary:
+        temporary.write_text(json.dumps(record, indent=2, allow_nan=False) + "\n")
+    return destination
