@@ -18,8 +18,9 @@ at hand-over edges and wherever the wrench is incomplete (the rest of an overgro
 Its uncertainty is the standard error of the weighted mean with the residual's correlation in
 time taken into account: per run of complete frames, from the spread of the running sum of the
 weighted residual (``INTEGRAL_SPREAD``), and a floor ``SE_FLOOR_M`` for kin's error that varies
-within a stride and is averaged over the complete steps only; an offset is applied per axis only when it exceeds that standard
-error and enough complete frames (``MIN_COMPLETE_S``) support it.
+within a stride and is averaged over the complete steps only. An offset is applied per axis
+only when it exceeds that standard error and enough complete frames (``MIN_COMPLETE_S``)
+support it.
 
 A calibration can be kept (:func:`calibration_record`, JSON-ready) and applied to another trial
 of the same subject (:func:`check_compatible`, :func:`combine`: inverse-variance weighting with
@@ -40,10 +41,10 @@ from ..errors import ComfusionError
 
 __all__ = [
     "CALIBRATION_FORMAT",
-    "INTEGRAL_SPREAD",
-    "SE_FLOOR_M",
     "HEADING_CUTOFF_HZ",
+    "INTEGRAL_SPREAD",
     "MIN_COMPLETE_S",
+    "SE_FLOOR_M",
     "KinOffset",
     "apply_offset",
     "calibration_record",
@@ -106,7 +107,9 @@ class KinOffset:
         """JSON-ready record of the correction for the provenance (mm)."""
         return {
             "applied": bool(self.applied.any()),
-            "applied_axes": [axis for axis, on in zip(("forward", "left"), self.applied) if on],
+            "applied_axes": [
+                axis for axis, on in zip(("forward", "left"), self.applied, strict=True) if on
+            ],
             "offset_mm": _mm_pair(self.offset_m),
             "standard_error_mm": _mm_pair(self.se_m),
             "applied_mm": _mm_pair(self.applied_m),
