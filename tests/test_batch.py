@@ -97,7 +97,8 @@ def test_csv_contract_and_rerun_skip(tmp_path):
     assert cli("run", trial).exit_code == 0
     output = tmp_path / "walk.com.csv"
     table = pd.read_csv(output)
-    assert list(table.columns) == CSV_COLUMNS
+    # the contract's header, then the columns that may follow it
+    assert list(table.columns)[: len(CSV_COLUMNS)] == CSV_COLUMNS
     frames = read_trial(trial).frame_numbers
     np.testing.assert_array_equal(table["frame"], frames)
     assert set(table["contact"].unique()) <= {0, 1}
@@ -116,7 +117,7 @@ def test_stdout_output(tmp_path):
     result = cli("run", walk, "-o", "-", "--quiet")
     assert result.exit_code == 0
     lines = result.stdout.splitlines()
-    assert lines[0] == ",".join(CSV_COLUMNS)
+    assert lines[0].startswith(",".join(CSV_COLUMNS) + ",")
     assert len(lines) == read_trial(walk).n_frames + 1
 
 
