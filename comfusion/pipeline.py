@@ -648,6 +648,11 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     kin_cal = calibration.kin_cal
     if calibration.correction is not None:  # kin_cal stands in for the plates, in flight too
         acc, cp = plate_cues(signals, kin_cal, state.contact, state.mass_kg)
+    if options.kin_calibration != "off":
+        from .fusion.calibration import stance_weighted_cp
+
+        used = state.complete & state.contact
+        cp = stance_weighted_cp(cp, kin_cal, signals.force @ signals.up.unit, used, fs)
     components = crossovers = None
     if options.method == "kinematic":
         com = kin.copy()

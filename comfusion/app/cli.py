@@ -276,8 +276,9 @@ def simulate(output, **settings) -> None:
 
 
 def _validate_params() -> list[click.Option]:
-    """The scenarios come from the simulator (imported only when ``validate`` is used)."""
-    from ..sim import SCENARIOS
+    """The scenarios come from the validation harness (imported only when ``validate`` is
+    used): the simulator's and the cases built on them."""
+    from ..study.validate import SCENARIOS
 
     return [
         click.Option(

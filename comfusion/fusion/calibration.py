@@ -41,6 +41,7 @@ from ..errors import ComfusionError
 
 __all__ = [
     "CALIBRATION_FORMAT",
+    "CP_WEIGHTING_HZ",
     "HEADING_CUTOFF_HZ",
     "INTEGRAL_SPREAD",
     "MIN_COMPLETE_S",
@@ -53,6 +54,7 @@ __all__ = [
     "estimate_offset",
     "heading_axes",
     "offset_from_record",
+    "stance_weighted_cp",
 ]
 
 # Var(Σ residual) over a window, in units of the variance in time of its running sum. Σ f_z
@@ -69,6 +71,10 @@ SE_FLOOR_M = 0.002
 MIN_COMPLETE_S = 0.3
 # The heading frame follows turns, not the pelvis's yaw within a stride (~1 Hz), Hz.
 HEADING_CUTOFF_HZ = 0.3
+# The central axis given to the estimators is kin plus the force-weighted low band of cp - kin
+# below this (a stride's scale): the stance's angular-momentum offset, which an unweighted low
+# pass keeps (~5 mm in running), cancels. Hz; 0.5 and 2 Hz were tried (see the README).
+CP_WEIGHTING_HZ = 1.0
 # What a kept calibration file says it is, and its version.
 CALIBRATION_FORMAT = "comfusion-kin-calibration/1"
 # Another trial of the same subject: body mass within 5 % (day-to-day, shoes, clothes), stature
@@ -243,6 +249,28 @@ def apply_offset(kin: np.ndarray, axes: np.ndarray, offset_m: np.ndarray) -> np.
     """``kin`` (n, 3) m plus the heading-frame ``offset_m`` (forward, left) m turned into the
     lab frame on each frame by ``axes`` (n, 2, 3); NaN where kin is NaN."""
     return kin + np.einsum("k,nkj->nj", np.asarray(offset_m, float), axes)
+
+
+def stance_weighted_cp(
+    cp: np.ndarray, kin: np.ndarray, vertical_force: np.ndarray, used: np.ndarray, fs: float
+) -> np.ndarray:
+    """``cp`` (n, 3) m with its difference from ``kin`` (n, 3) m replaced, on the ``used``
+    frames (n,) bool, by that difference's low band below ``CP_WEIGHTING_HZ`` weighted by the
+    vertical force (n,) N (a normalised convolution: Σ f_z (cp - kin) over Σ f_z, locally).
+    The angular-momentum term of the central axis, whose force-weighted sum is ΔL (module
+    docstring), then averages out within a stride instead of biasing the low band; other
+    frames are returned as given."""
+    weight = np.where(used, np.clip(vertical_force, 0.0, None), 0.0)
+    residual = np.where(weight[:, None] > 0, cp - kin, 0.0)
+    residual = np.where(np.isfinite(residual), residual, 0.0)
+    if not weight.any() or len(cp) <= 9:  # too short for the low pass: as given
+        return cp
+    numerator = lowpass(residual * weight[:, None], fs, CP_WEIGHTING_HZ)
+    denominator = lowpass(weight, fs, CP_WEIGHTING_HZ)[:, None]
+    floor = 1e-3 * weight.max()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        smooth = kin + numerator / np.maximum(denominator, floor)
+    return np.where(used[:, None] & np.isfinite(smooth), smooth, cp)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -58,6 +58,7 @@ class MethodScore:
     n_trials: int = 0
     complete_rmse_mm: np.ndarray | None = None  # (3,) RMSE on wrench-complete frames only
     transition_spike_mm: float | None = None  # largest error jump at touch-down / take-off
+    off_plate_rmse_mm: np.ndarray | None = None  # (3,) RMSE where the wrench is incomplete
 
 
 # ----------------------------------------------------------------------------------------------

@@ -13,11 +13,11 @@ Imports: numpy, :mod:`.metrics`; :mod:`comfusion.pipeline`, :mod:`comfusion.sim`
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..sim import SCENARIOS
+from ..sim import SCENARIOS as SIMULATED
 from .metrics import (
     BANDS,
     MethodScore,
@@ -28,8 +28,10 @@ from .metrics import (
 )
 
 __all__ = [
+    "CASES",
     "SCENARIOS",
     "VARIANTS",
+    "Case",
     "CaseResult",
     "format_validation",
     "run_case",
@@ -37,10 +39,44 @@ __all__ = [
     "scores_as_dict",
 ]
 
+
+@dataclass(frozen=True)
+class Case:
+    """A validation scenario: the simulator's ``scenario`` with ``simulated`` settings
+    (SimulationConfig fields), what every estimate is told besides its variant (``told``:
+    Options fields, e.g. a mismatched table), and ``calibrate_on``: the simulator scenario of
+    another trial of the same subject (same seed, same body) whose kept calibration
+    (``run --save-calibration``) every estimate gets (``--calibration``)."""
+
+    scenario: str
+    simulated: dict = field(default_factory=dict)
+    told: dict = field(default_factory=dict)
+    calibrate_on: str | None = None
+
+
+# The simulated body is built from the Dumas table's proportions (perturbed): estimated with de
+# Leva's it is a body-model mismatch. A walkway: the plates see two steps of the pass.
+CASES = {
+    **{name: Case(name) for name in SIMULATED},
+    "table-mismatch-walk": Case("treadmill-walk", told={"table": "deleva"}),
+    "table-mismatch-run": Case("treadmill-run", told={"table": "deleva"}),
+    "walkway": Case("overground-walk", simulated={"n_plates": 2}),
+    "walkway-calibrated": Case(
+        "overground-walk", simulated={"n_plates": 2}, calibrate_on="treadmill-walk"
+    ),
+}
+SCENARIOS = tuple(CASES)
+
 VARIANTS = {
     "kinematic": {"method": "kinematic"},
     "complementary": {"method": "complementary", "mode": "zero-phase", "crossover": "fixed"},
     "complementary-auto": {"method": "complementary", "mode": "zero-phase", "crossover": "auto"},
+    "complementary-auto-raw-kin": {
+        "method": "complementary",
+        "mode": "zero-phase",
+        "crossover": "auto",
+        "kin_calibration": "off",
+    },
     "complementary-causal": {"method": "complementary", "mode": "causal", "crossover": "fixed"},
     "kalman": {"method": "kalman", "mode": "zero-phase"},
     "masuya": {"method": "masuya", "mode": "zero-phase"},
@@ -58,41 +94,75 @@ class CaseResult:
     flight_errors: dict[str, float | None]  # variant -> mid-flight |a + g| / g, %
     complete_errors: dict[str, np.ndarray]  # variant -> errors on wrench-complete frames only
     spikes: dict[str, float | None]  # variant -> transition_spike, m
+    off_plate_errors: dict[str, np.ndarray] = field(default_factory=dict)  # incomplete frames
 
 
 def run_case(
     scenario: str, seed: int, duration_s: float, workdir: str, variants: dict
 ) -> CaseResult:
-    """Simulate one trial, write it as C3D, run every variant through the normal reader and
-    pipeline, and compare with the truth."""
+    """Simulate one trial of the validation scenario ``scenario`` (a key of ``CASES``), write
+    it as C3D, run every variant through the normal reader and pipeline, and compare with the
+    truth."""
     import warnings
-    from pathlib import Path
 
     from .._shared.constants import GRAVITY
     from ..errors import DataWarning
     from ..pipeline import Options, estimate
-    from ..sim import SimulationConfig, simulate, write_simulation
 
-    path = Path(workdir) / f"{scenario}_seed{seed}.c3d"
-    config = SimulationConfig(scenario=scenario, seed=seed, duration_s=duration_s)
-    write_simulation(simulate(config), path)
-    truth = np.loadtxt(path.with_suffix(".truth.csv"), delimiter=",", skiprows=1, usecols=(1, 2, 3))
-    errors, flights, complete_errors, spikes = {}, {}, {}, {}
+    case = CASES[scenario]
+    path, truth = _simulated(case.scenario, seed, duration_s, workdir, case.simulated, scenario)
+    told = dict(case.told)
+    if case.calibrate_on is not None:
+        told["calibration"] = _kept_calibration(case, seed, duration_s, workdir)
+    errors, flights, complete_errors, spikes, off_plate = {}, {}, {}, {}, {}
     fs = 0.0
     for name, settings in variants.items():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DataWarning)
-            result = estimate(path, Options(**settings))
+            result = estimate(path, Options(**{**told, **settings}))
         fs = result.point_rate_hz
         error = result.com - truth[: result.n_frames]
         errors[name] = error
         complete_errors[name] = np.where(result.wrench_complete[:, None], error, np.nan)
+        off_plate[name] = np.where(result.wrench_complete[:, None], np.nan, error)
         up, sign = result.vertical_axis.index, result.vertical_axis.sign
         flights[name] = mid_flight_acceleration_error(
             sign * result.com[:, up], fs, result.contact, GRAVITY, result.wrench_complete
         )
         spikes[name] = transition_spike(error, fs, result.contact & result.wrench_complete)
-    return CaseResult(scenario, seed, fs, errors, flights, complete_errors, spikes)
+    return CaseResult(scenario, seed, fs, errors, flights, complete_errors, spikes, off_plate)
+
+
+def _simulated(simulated: str, seed: int, duration_s: float, workdir: str, settings, name: str):
+    """(path, truth (n, 3) m) of a simulated trial written to ``workdir`` as ``name``_seedN."""
+    from pathlib import Path
+
+    from ..sim import SimulationConfig, simulate, write_simulation
+
+    path = Path(workdir) / f"{name}_seed{seed}.c3d"
+    config = SimulationConfig(scenario=simulated, seed=seed, duration_s=duration_s, **settings)
+    write_simulation(simulate(config), path)
+    truth = np.loadtxt(path.with_suffix(".truth.csv"), delimiter=",", skiprows=1, usecols=(1, 2, 3))
+    return path, truth
+
+
+def _kept_calibration(case: Case, seed: int, duration_s: float, workdir: str) -> str:
+    """The calibration file ``run --save-calibration`` keeps of the subject's trial in the
+    scenario ``case.calibrate_on`` (the default estimate, same seed: same body)."""
+    import json
+    import warnings
+
+    from ..errors import DataWarning
+    from ..pipeline import Options, estimate, kept_calibration
+
+    name = f"{case.calibrate_on}-for-calibration"
+    path, _ = _simulated(case.calibrate_on, seed, duration_s, workdir, {}, name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DataWarning)
+        learnt = estimate(path, Options(**case.told))
+    kept = path.with_suffix(".calibration.json")
+    kept.write_text(json.dumps(kept_calibration(learnt, {"source": str(path)}), indent=2))
+    return str(kept)
 
 
 def run_validation(
@@ -141,6 +211,8 @@ def run_validation(
                 [r.flight_errors[name] for r in mine],
             )
             score.complete_rmse_mm = 1000 * rmse([r.complete_errors[name] for r in mine])
+            off_plate = [r.off_plate_errors[name] for r in mine]
+            score.off_plate_rmse_mm = 1000 * rmse(off_plate)
             found = [r.spikes[name] for r in mine if r.spikes[name] is not None]
             score.transition_spike_mm = 1000 * max(found) if found else None
             scores[scenario][name] = score
@@ -156,10 +228,10 @@ def format_validation(scores: dict[str, dict[str, MethodScore]]) -> str:
         lines.append("")
         lines.append(
             "| method | RMSE x y z (mm) | MAME x y z (mm) | RMSE complete frames x y z | "
-            "< f2 | f2-f1 | > f1 (band RMS x y z, mm) | mid-flight % g | contact-transition "
-            "jump mm |"
+            "RMSE off the plates x y z | < f2 | f2-f1 | > f1 (band RMS x y z, mm) | "
+            "mid-flight % g | contact-transition jump mm |"
         )
-        lines.append("|---|---|---|---|---|---|---|---|---|")
+        lines.append("|---|---|---|---|---|---|---|---|---|---|")
         for name, s in by_method.items():
 
             def triple(v):
@@ -169,7 +241,7 @@ def format_validation(scores: dict[str, dict[str, MethodScore]]) -> str:
             spike = "-" if s.transition_spike_mm is None else f"{s.transition_spike_mm:.1f}"
             lines.append(
                 f"| {name} | {triple(s.rmse_mm)} | {triple(s.mame_mm)} | "
-                f"{triple(s.complete_rmse_mm)} | "
+                f"{triple(s.complete_rmse_mm)} | {triple(s.off_plate_rmse_mm)} | "
                 + " | ".join(triple(s.band_rms_mm[b]) for b in BANDS)
                 + f" | {flight} | {spike} |"
             )
@@ -188,6 +260,7 @@ def scores_as_dict(scores: dict[str, dict[str, MethodScore]]) -> dict:
                 "rmse_mm": s.rmse_mm.round(3).tolist(),
                 "mame_mm": s.mame_mm.round(3).tolist(),
                 "complete_rmse_mm": np.round(s.complete_rmse_mm, 3).tolist(),
+                "off_plate_rmse_mm": np.round(s.off_plate_rmse_mm, 3).tolist(),
                 "band_rms_mm": {b: v.round(3).tolist() for b, v in s.band_rms_mm.items()},
                 "mid_flight_error_pct_g": s.flight_acc_error_pct_g,
                 "transition_jump_mm": s.transition_spike_mm,
