@@ -5,11 +5,11 @@ steps that scripts and tests can call one by one.
 2. ``plate_signals`` (``comfusion.plates``) — plates -> the wrench at the lab origin, point rate.
 3. :func:`contact_and_mass` — contact and wrench-complete masks, body mass and its source.
 4. :func:`plate_cues` — ``acc`` = f/m - g (m/s²) and ``cp``, the central axis at kin's height (m).
-5. :func:`fusion_inputs` — what the estimator is given: gaps bridged, and kin's own signals where
-   the wrench does not describe the body, so that nothing of a wrong wrench is integrated.
    :func:`calibrate_kinematics` — kin's horizontal error measured by the plates on the
    wrench-complete frames (``comfusion.fusion.calibration``), optionally with a kept calibration,
    and ``kin_cal``, which stands in for the plates wherever kin did.
+5. :func:`fusion_inputs` — what the estimator is given: gaps bridged, and kin_cal's own signals
+   where the wrench does not describe the body, so that nothing of a wrong wrench is integrated.
 6. :func:`fuse` — the chosen estimator (complementary, Kalman, Masuya) -> fused CoM.
 7. :func:`hand_over` — back to kin where the wrench is incomplete, smoothly at the edges.
 
@@ -24,6 +24,7 @@ import functools
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,7 +32,6 @@ from ._shared.arrays import dilate, interpolate_nan, missing_rows, second_differ
 from ._shared.constants import GRAVITY
 from ._shared.filtering import lowpass
 from .errors import ComfusionError, DataWarning
-from .fusion.calibration import KinOffset
 from .io import Trial, read_trial
 from .options import Options
 from .plates.central_axis import central_axis_at_height
@@ -53,6 +53,9 @@ from .plates.mass import (
 from .plates.plausibility import fused_departure, kin_outside_markers, markers_problem
 from .plates.signals import PlateSignals, plate_signals, usable_plate_signals
 from .plates.vertical import VerticalAxis
+
+if TYPE_CHECKING:
+    from .fusion.calibration import KinOffset
 
 __all__ = [
     "ContactState",
@@ -357,19 +360,16 @@ def kept_calibration(estimate: Estimate, source: dict) -> dict:
     return calibration_record(estimate.kin_learnt, estimate.calibration_subject or {}, source)
 
 
-@functools.lru_cache(maxsize=16)
-def _calibration_text(path: str) -> str:
-    try:
-        return Path(path).read_text()
-    except OSError as error:
-        raise ComfusionError(f"cannot read the calibration: {error.strerror}", path) from None
-
-
 def _calibration_record(path: str) -> dict:
+    """The kept calibration at ``path`` as a dict; ComfusionError naming the file otherwise."""
     import json
 
     try:
-        record = json.loads(_calibration_text(path))
+        text = Path(path).read_text()
+    except OSError as error:
+        raise ComfusionError(f"cannot read the calibration: {error.strerror}", path) from None
+    try:
+        record = json.loads(text)
     except ValueError:
         raise ComfusionError("the calibration is not JSON", path) from None
     if not isinstance(record, dict):
@@ -648,7 +648,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     kin_cal = calibration.kin_cal
     if calibration.correction is not None:  # kin_cal stands in for the plates, in flight too
         acc, cp = plate_cues(signals, kin_cal, state.contact, state.mass_kg)
-    if options.kin_calibration != "off":
+    if options.kin_calibration != "off" and options.mode == "zero-phase":  # it looks ahead
         from .fusion.calibration import stance_weighted_cp
 
         used = state.complete & state.contact
