@@ -320,7 +320,7 @@ def calibrate_kinematics(
         return raw
     fs = trial.point_rate_hz
     hips = body.joint_centres
-    axes, frame = cal.heading_axes(hips.get("LHJC"), hips.get("RHJC"), up.unit, fs)
+    axes, frame = cal.heading_axes(hips.get("LHJC"), hips.get("RHJC"), up.unit, fs, len(kin))
     learnt = None
     if used is not None and cp is not None and force is not None:
         learnt = cal.estimate_offset(kin, cp, force @ up.unit, used & ~missing_rows(kin), axes, fs)
@@ -633,15 +633,14 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         if offset_note:
             notes.append(offset_note)
     acc, cp = plate_cues(signals, kin, state.contact, state.mass_kg)
+    # the plates' low band: complete contact frames, not the trial's first and last 0.1 s (the
+    # resampled wrench's ends put 5 mm into the offset of a 4 s simulated walk)
+    calibrating = state.complete & state.contact
+    ends = round(_UNRELIABLE_ENDS_S * fs)
+    calibrating[:ends] = False
+    calibrating[len(calibrating) - ends :] = False
     calibration = calibrate_kinematics(
-        trial,
-        options,
-        body,
-        cp,
-        signals.force,
-        state.complete & state.contact,
-        signals.up,
-        state.mass_kg,
+        trial, options, body, cp, signals.force, calibrating, signals.up, state.mass_kg
     )
     if calibration.note:
         notes.append(calibration.note)
@@ -651,8 +650,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     if options.kin_calibration != "off" and options.mode == "zero-phase":  # it looks ahead
         from .fusion.calibration import stance_weighted_cp
 
-        used = state.complete & state.contact
-        cp = stance_weighted_cp(cp, kin_cal, signals.force @ signals.up.unit, used, fs)
+        cp = stance_weighted_cp(cp, kin_cal, signals.force @ signals.up.unit, calibrating, fs)
     components = crossovers = None
     if options.method == "kinematic":
         com = kin.copy()

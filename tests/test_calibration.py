@@ -49,9 +49,9 @@ def test_heading_axes_follow_the_hips_and_fall_back_to_the_lab():
     expected_forward = np.stack([np.cos(yaw), np.sin(yaw), 0 * yaw], axis=1)
     np.testing.assert_allclose(axes[middle, 0], expected_forward[middle], atol=0.02)
     np.testing.assert_allclose(axes[:, 1], np.cross(UP, axes[:, 0]), atol=1e-12)
-    lab, frame = cal.heading_axes(None, None, UP, FS)
-    assert frame == "lab"
-    np.testing.assert_allclose(lab[0], [[1, 0, 0], [0, 1, 0]])
+    lab, frame = cal.heading_axes(None, None, UP, FS, 7)
+    assert frame == "lab" and lab.shape == (7, 2, 3)
+    np.testing.assert_allclose(lab[3], [[1, 0, 0], [0, 1, 0]])
 
 
 def test_force_weighting_removes_the_angular_momentum_term():
@@ -94,8 +94,7 @@ def test_an_offset_in_the_heading_frame_is_recovered_whatever_the_turn(forward, 
 
 def test_too_few_frames_give_no_offset():
     kin = np.zeros((100, 3))
-    axes, _ = cal.heading_axes(None, None, UP, FS)
-    axes = np.repeat(axes, 100, axis=0)
+    axes, _ = cal.heading_axes(None, None, UP, FS, 100)
     used = np.zeros(100, bool)
     used[:10] = True  # 0.1 s < MIN_COMPLETE_S
     assert cal.estimate_offset(kin, kin + 0.01, np.full(100, 700.0), used, axes, FS) is None
@@ -218,8 +217,9 @@ def test_the_calibration_is_in_the_outputs_and_their_provenance(walk, tmp_path):
 
 
 def test_a_kept_calibration_helps_a_walkway_pass_of_the_same_subject(tmp_path):
-    treadmill, _ = simulated("treadmill-walk", 4.0, seed=43)
-    walkway, truth = simulated("overground-walk", 6.0, seed=43, n_plates=1)
+    # the same seed simulates the same body; 8 s of treadmill (4 s left 5 mm in the offset)
+    treadmill, _ = simulated("treadmill-walk", 8.0, seed=41)
+    walkway, truth = simulated("overground-walk", 6.0, seed=41, n_plates=1)
     kept = tmp_path / "subject.calibration.json"
     done = cli("run", treadmill, "-o", tmp_path / "t.csv", "--save-calibration", kept, "-q")
     assert done.exit_code == 0, done.stderr

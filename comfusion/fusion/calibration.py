@@ -75,6 +75,9 @@ HEADING_CUTOFF_HZ = 0.3
 # below this (a stride's scale): the stance's angular-momentum offset, which an unweighted low
 # pass keeps (~5 mm in running), cancels. Hz; 0.5 and 2 Hz were tried (see the README).
 CP_WEIGHTING_HZ = 1.0
+# The provenance lists the first runs of complete frames the offset came from (a running trial
+# has one per stance), and how many there were.
+MAX_WINDOWS_RECORDED = 20
 # What a kept calibration file says it is, and its version.
 CALIBRATION_FORMAT = "comfusion-kin-calibration/1"
 # Another trial of the same subject: body mass within 5 % (day-to-day, shoes, clothes), stature
@@ -121,7 +124,8 @@ class KinOffset:
             "applied_mm": _mm_pair(self.applied_m),
             "frame": "heading (forward = up x (right hip - left hip), left = up x forward)",
             "complete_frames": self.frames,
-            "windows": [list(w) for w in self.windows],
+            "windows": [list(w) for w in self.windows[:MAX_WINDOWS_RECORDED]],
+            "windows_total": len(self.windows),
             "source": self.source,
             "note": self.note,
         }
@@ -135,14 +139,18 @@ def _mm_pair(values: np.ndarray) -> dict:
 
 
 def heading_axes(
-    left_hip: np.ndarray | None, right_hip: np.ndarray | None, up: np.ndarray, fs: float
+    left_hip: np.ndarray | None,
+    right_hip: np.ndarray | None,
+    up: np.ndarray,
+    fs: float,
+    n_frames: int | None = None,
 ) -> tuple[np.ndarray, str]:
     """Forward and left unit vectors (n, 2, 3), horizontal, of the subject's heading frame, from
     the hip joint centres (n, 3) m (NaN gaps bridged, low-passed at ``HEADING_CUTOFF_HZ``), and
     a name of the frame. Without hips (None or never seen) the lab's horizontal axes are used
-    (a fixed offset in the lab frame), named so."""
+    on each of ``n_frames`` frames (default: the hips' length, else 1), named "lab"."""
     up = np.asarray(up, float) / np.linalg.norm(up)
-    n = 0 if left_hip is None else len(left_hip)
+    n = n_frames if n_frames is not None else 1 if left_hip is None else len(left_hip)
     lateral = None
     if left_hip is not None and right_hip is not None:
         right = np.asarray(right_hip, float) - np.asarray(left_hip, float)
@@ -158,8 +166,8 @@ def heading_axes(
         forward[index] = 1.0
         forward -= (forward @ up) * up
         forward /= np.linalg.norm(forward)
-        axes = np.broadcast_to(np.stack([forward, np.cross(up, forward)]), (max(n, 1), 2, 3))
-        return np.array(axes[: max(n, 1)]), "lab"
+        axes = np.broadcast_to(np.stack([forward, np.cross(up, forward)]), (n, 2, 3))
+        return np.array(axes), "lab"
     forward = np.cross(up, lateral)
     left = np.cross(up, forward)
     return np.stack([forward, left], axis=1), "heading"
@@ -196,8 +204,8 @@ def estimate_offset(
 
 def _integral_variance(y: np.ndarray, windows: list[tuple[int, int]]) -> np.ndarray:
     """Var(Σ y) per column of the weighted residual y (n, k), summed over the ``windows``
-    (start, stop): within a window Σ y is the end value of the running sum S, measured by its spread
-    ``INTEGRAL_SPREAD`` · var_t(S)."""
+    (start, stop): within a window Σ y is the end value of the running sum S, measured by its
+    spread ``INTEGRAL_SPREAD`` · var_t(S)."""
     total = np.zeros(y.shape[1])
     for start, stop in windows:
         running = np.concatenate([np.zeros((1, y.shape[1])), np.cumsum(y[start:stop], axis=0)])

@@ -33,6 +33,7 @@ __all__ = [
     "VARIANTS",
     "Case",
     "CaseResult",
+    "default_verdict",
     "format_validation",
     "run_case",
     "run_validation",
@@ -246,7 +247,33 @@ def format_validation(scores: dict[str, dict[str, MethodScore]]) -> str:
                 + f" | {flight} | {spike} |"
             )
         lines.append("")
+        if (verdict := default_verdict(by_method)) is not None:
+            lines += [verdict, ""]
     return "\n".join(lines)
+
+
+# The default estimate (comfusion run with no settings) and the methods it is held against.
+DEFAULT_VARIANT = "complementary-auto"
+METHODS_COMPARED = ("complementary-auto", "complementary", "kalman", "masuya")
+
+
+def horizontal_rmse_mm(score: MethodScore) -> float:
+    """The horizontal RMSE (x and y together) of a score, mm."""
+    return float(np.hypot(score.rmse_mm[0], score.rmse_mm[1]))
+
+
+def default_verdict(by_method: dict[str, MethodScore]) -> str | None:
+    """One line: the default's horizontal RMSE against the best of the four methods (default,
+    fixed complementary, classical Kalman, Masuya), None when they were not all run."""
+    if not all(name in by_method for name in METHODS_COMPARED):
+        return None
+    errors = {name: horizontal_rmse_mm(by_method[name]) for name in METHODS_COMPARED}
+    best = min(errors, key=errors.get)
+    ratio = errors[DEFAULT_VARIANT] / errors[best]
+    return (
+        f"Default ({DEFAULT_VARIANT}) horizontal RMSE {errors[DEFAULT_VARIANT]:.1f} mm; best of "
+        f"the four methods {best} {errors[best]:.1f} mm; ratio {ratio:.2f}"
+    )
 
 
 def scores_as_dict(scores: dict[str, dict[str, MethodScore]]) -> dict:
