@@ -305,12 +305,14 @@ def calibrate_kinematics(
     used: np.ndarray | None,
     up: VerticalAxis,
     mass_kg: float | None,
+    zeroed: bool = True,
 ) -> KinCalibration:
     """The plate calibration of the kinematic CoM ``body.com`` (a KinematicCoM): its offset in
     the heading frame from ``cp`` (n, 3) m and the vertical of ``force`` (n, 3) N over the
     ``used`` frames (wrench complete, in contact, kin present; None: no plates), combined with
     ``options.calibration`` when given (ComfusionError when that file is not of this subject
-    and model), applied on every frame where it is supported."""
+    and model), applied on every frame where it is supported; ``zeroed`` False when the plates
+    were never unloaded (their moment offsets stay: a larger uncertainty)."""
     from .fusion import calibration as cal
 
     kin = body.com
@@ -323,7 +325,8 @@ def calibrate_kinematics(
     axes, frame = cal.heading_axes(hips.get("LHJC"), hips.get("RHJC"), up.unit, fs, len(kin))
     learnt = None
     if used is not None and cp is not None and force is not None:
-        learnt = cal.estimate_offset(kin, cp, force @ up.unit, used & ~missing_rows(kin), axes, fs)
+        used = used & ~missing_rows(kin)
+        learnt = cal.estimate_offset(kin, cp, force @ up.unit, used, axes, fs, zeroed)
     offset = learnt
     if options.calibration:
         record = _calibration_record(options.calibration)
@@ -640,7 +643,15 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     calibrating[:ends] = False
     calibrating[len(calibrating) - ends :] = False
     calibration = calibrate_kinematics(
-        trial, options, body, cp, signals.force, calibrating, signals.up, state.mass_kg
+        trial,
+        options,
+        body,
+        cp,
+        signals.force,
+        calibrating,
+        signals.up,
+        state.mass_kg,
+        zeroed=not signals.never_unloaded,
     )
     if calibration.note:
         notes.append(calibration.note)

@@ -75,6 +75,9 @@ def test_force_weighting_removes_the_angular_momentum_term():
     assert abs(flat.offset_m[0] - true_offset[0]) > 5e-3  # what the force weighting avoids
     assert weighted.frames == n and weighted.windows == ((0, n - 1),)
     assert np.all(weighted.se_m >= cal.SE_FLOOR_M)
+    unzeroed = cal.estimate_offset(kin, cp, fz, used, axes, FS, zeroed=False)
+    np.testing.assert_array_equal(unzeroed.offset_m, weighted.offset_m)
+    assert np.all(unzeroed.se_m >= np.hypot(cal.SE_FLOOR_M, cal.UNZEROED_SE_M) - 1e-12)
 
 
 @settings(max_examples=25, deadline=None)

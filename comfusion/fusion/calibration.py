@@ -46,6 +46,7 @@ __all__ = [
     "INTEGRAL_SPREAD",
     "MIN_COMPLETE_S",
     "SE_FLOOR_M",
+    "UNZEROED_SE_M",
     "KinOffset",
     "apply_offset",
     "calibration_record",
@@ -67,6 +68,10 @@ INTEGRAL_SPREAD = 0.1
 # the same simulations the recovered offsets were 0-4 mm (rms 1.7 mm) off the trial's mean
 # kinematic error, lateral included where the spread is < 1 mm. m.
 SE_FLOOR_M = 0.002
+# Plates that are never unloaded (treadmills, standing) keep their moment offsets, which move the
+# central axis by offset / body weight (1 N·m per channel moved the simulated standing trials'
+# axis by 4-6 mm laterally): added to the uncertainty, m.
+UNZEROED_SE_M = 0.004
 # Fewer complete contact frames than this (s) do not support an offset (less than a stance).
 MIN_COMPLETE_S = 0.3
 # The heading frame follows turns, not the pelvis's yaw within a stride (~1 Hz), Hz.
@@ -180,12 +185,14 @@ def estimate_offset(
     used: np.ndarray,
     axes: np.ndarray,
     fs: float,
+    zeroed: bool = True,
 ) -> KinOffset | None:
     """The offset (forward, left) m that takes ``kin`` (n, 3) m to the plates' low band: the
     mean of ``cp - kin`` over the ``used`` frames (n,) bool (wrench complete, in contact, kin
     present), weighted by the vertical force ``vertical_force`` (n,) N, projected on the heading
     ``axes`` (n, 2, 3); with its standard error (m). None when fewer than ``MIN_COMPLETE_S`` of
-    frames can be used. ``applied`` is left False: :func:`decide` sets it."""
+    frames can be used; ``zeroed`` False (plates never unloaded) adds ``UNZEROED_SE_M`` to the
+    error. ``applied`` is left False: :func:`decide` sets it."""
     d = np.einsum("nj,nkj->nk", cp - kin, axes)
     weight = np.where(used, np.clip(vertical_force, 0.0, None), 0.0)
     weight = np.where(np.isfinite(d).all(axis=1), weight, 0.0)
@@ -197,7 +204,8 @@ def estimate_offset(
     offset = (weight[:, None] * d).sum(axis=0) / total
     residual = weight[:, None] * (d - offset)  # zero where not used
     spans = runs(weight > 0)
-    se = np.hypot(np.sqrt(_integral_variance(residual, spans)) / total, SE_FLOOR_M)
+    floor = SE_FLOOR_M if zeroed else np.hypot(SE_FLOOR_M, UNZEROED_SE_M)
+    se = np.hypot(np.sqrt(_integral_variance(residual, spans)) / total, floor)
     windows = tuple((start, stop - 1) for start, stop in spans)
     return KinOffset(offset, se, frames, windows, "trial", np.zeros(2, bool))
 
