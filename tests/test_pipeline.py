@@ -63,7 +63,10 @@ def test_overground_equals_kin_off_the_plates_and_is_never_nan_where_kin_exists(
     est = run(path)
     incomplete = ~est.wrench_complete
     assert incomplete.any() and est.wrench_complete.any()
-    np.testing.assert_array_equal(est.com[incomplete], est.kin[incomplete])
+    # off the plates the output is the plate-calibrated kin (kin itself with the calibration off)
+    np.testing.assert_array_equal(est.com[incomplete], est.kin_cal[incomplete])
+    raw = run(path, kin_calibration="off")
+    np.testing.assert_array_equal(raw.com[~raw.wrench_complete], raw.kin[~raw.wrench_complete])
     kin_ok = np.all(np.isfinite(est.kin), axis=1)
     assert np.all(np.isfinite(est.com[kin_ok]))
     # the truth says which frames are wrench-complete: we may be stricter, never laxer

@@ -61,7 +61,8 @@ DECIMALS = {
 }  # fmt: skip
 # HDF5: one group per trial holding these datasets (vectors N x 3, masks int8).
 HDF5_VECTORS = ("time", *VECTORS)
-HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete", *CALIBRATED_VECTORS)
+HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete")
+# ... and, when computed (not in studies written before them), the CALIBRATED_VECTORS.
 # Group attributes that tell whether a group is current: a rerun with the same settings skips a
 # trial whose group has its fingerprint and its source's mtime (or, if touched, SHA-256).
 HDF5_FRESHNESS = ("fingerprint", "source_sha256", "source_mtime_ns")
