@@ -50,8 +50,10 @@ from comfusion.errors import ComfusionError
 __all__ = [
     "BUILTIN_MARKERSETS",
     "LANDMARKS",
+    "LANDMARK_SEGMENT",
     "MODELS",
     "RULES",
+    "SEGMENT_NEIGHBOURS",
     "Coverage",
     "MarkerSet",
     "Plan",
@@ -117,6 +119,46 @@ LANDMARKS: Mapping[str, str] = MappingProxyType(
         },
     }
 )
+
+_SIDED_SEGMENT = {
+    "FHD": "head_neck", "BHD": "head_neck", "SHO": "torso",
+    "ELB": "arm", "ELM": "arm", "WRA": "forearm", "WRB": "forearm", "WRI": "forearm",
+    "FIN": "hand", "MH2": "hand", "MH5": "hand", "ASI": "pelvis",
+    "THI": "thigh", "KNE": "thigh", "KNM": "thigh", "TIB": "leg", "ANK": "leg", "ANM": "leg",
+    "HEE": "foot", "TOE": "foot",
+}  # fmt: skip
+#: The bone each landmark moves with (the acromion with the thorax: it follows the shoulder
+#: girdle, not the humerus), named as the Dumas segments (``thigh_l``): the rigid clusters of gap
+#: reconstruction (:mod:`comfusion.body.reconstruction`).
+LANDMARK_SEGMENT: Mapping[str, str] = MappingProxyType(
+    {
+        "C7": "torso", "T10": "torso", "CLAV": "torso", "STRN": "torso", "SACR": "pelvis",
+        **{
+            f"{side}{key}": segment if segment in ("head_neck", "torso", "pelvis")
+            else f"{segment}_{side.lower()}"
+            for key, segment in _SIDED_SEGMENT.items()
+            for side in "LR"
+        },
+    }
+)  # fmt: skip
+#: Segments joined to each one by a joint: markers near the joint axis (epicondyles, malleoli)
+#: keep their distance to the neighbour's markers, which stand in when a segment has fewer than
+#: three markers seen.
+SEGMENT_NEIGHBOURS: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {
+        "head_neck": ("torso",),
+        "torso": ("head_neck", "pelvis"),
+        "pelvis": ("torso",),
+        **{
+            f"{segment}_{s}": tuple(f"{n}_{s}" if n not in ("torso", "pelvis") else n for n in nb)
+            for segment, nb in {
+                "arm": ("torso", "forearm"), "forearm": ("arm", "hand"), "hand": ("forearm",),
+                "thigh": ("leg", "pelvis"), "leg": ("thigh", "foot"), "foot": ("leg",),
+            }.items()
+            for s in "lr"
+        },
+    }
+)  # fmt: skip
 
 #: Joint rules and the (unprefixed, per-side) landmarks each needs; "hat" is axial.
 RULES: Mapping[str, Mapping[str, tuple[str, ...]]] = MappingProxyType(

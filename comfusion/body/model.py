@@ -41,12 +41,19 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from comfusion._shared.arrays import missing_rows
+from comfusion._shared.arrays import missing_rows, runs
 from comfusion.body.gaps import GapRecord, fill_gaps
 from comfusion.body.joints import HEAD_VERTEX_RATIO, joint_centres
 from comfusion.body.labels import LabelIndex
-from comfusion.body.markersets import MarkerSet, Plan, detect_markerset, load_markerset
+from comfusion.body.markersets import (
+    LANDMARK_SEGMENT,
+    MarkerSet,
+    Plan,
+    detect_markerset,
+    load_markerset,
+)
 from comfusion.body.measurements import MeasurementUnit, measurement_units, subject_dimensions
+from comfusion.body.reconstruction import Reconstruction, reconstruct_landmarks, segment_stand_ins
 from comfusion.body.sanity import check_kinematics
 from comfusion.body.segments import (
     TOE_FOOT_FRACTION,
@@ -79,6 +86,10 @@ class KinematicCoM:
     (the marker set's default unless one was asked for), ``model`` the model the plan chose,
     ``rules`` the rule per joint and side, ``measurement_units`` how each PROCESSING length was
     read, ``data_warnings`` the DataWarnings issued (their content is also in ``notes``).
+    ``reconstructed`` (n,) bool: frames of ``com`` that hold a marker not measured there (filled
+    by interpolation or :mod:`.reconstruction`, or a segment standing in); ``stand_in`` (n,)
+    bool: frames where a segment's CoM stands in from a neighbour's frame; ``reconstructions``
+    every stretch reconstructed or refused.
     """
 
     com: np.ndarray
@@ -99,6 +110,9 @@ class KinematicCoM:
     rules: Mapping[str, str] = field(default_factory=dict)
     measurement_units: tuple[MeasurementUnit, ...] = ()
     data_warnings: tuple[str, ...] = ()
+    reconstructed: np.ndarray | None = None
+    stand_in: np.ndarray | None = None
+    reconstructions: tuple[Reconstruction, ...] = ()
 
 
 def compute_kinematic_com(
@@ -149,18 +163,24 @@ def compute_kinematic_com(
         landmark: np.mean([filled[i] for i in indices], axis=0)
         for landmark, indices in sources.items()
     }
-    measurements, decisions = measurement_units(trial.subject, landmarks)
-    dims = subject_dimensions(measurements, landmarks, plan, hip)
-    points, rule_notes = joint_centres(landmarks, plan, dims, hip, tab.sex)
+    interpolated = np.any([missing_rows(trial.points[:, i]) for i in filled], axis=0)
+    landmarks, points, dims, decisions, rule_notes, rebuilt = _reconstructed_centres(
+        trial, landmarks, plan, hip, tab.sex
+    )
     geometry = segment_geometry(
         points, tab, model=plan.model, hat=plan.hat, marker_radius_m=dims.radius, vertical=vertical
     )
     names = tuple(geometry)
     per_segment = np.stack([segment_com(geometry[name], tab) for name in names], axis=1)
+    per_segment, stand_in = segment_stand_ins(
+        per_segment,
+        names,
+        np.stack([geometry[name].origin for name in names], axis=1),
+        np.stack([geometry[name].axes for name in names], axis=1),
+    )
     fractions = segment_mass_fractions(names, tab)
     com = whole_body_com(per_segment, fractions)
-    every_marker = ~np.any([missing_rows(positions) for positions in filled.values()], axis=0)
-    valid = every_marker & np.isfinite(com).all(axis=1)
+    valid = np.isfinite(com).all(axis=1)
     com[~valid] = np.nan
     # The landmarks no rule needs are looked at by the sanity rules only.
     extra = {
@@ -179,7 +199,8 @@ def compute_kinematic_com(
     notes += _unit_notes(decisions)
     notes += dims.notes + rule_notes
     notes += _model_notes(tab, plan, sex)
-    notes += _gap_notes(trial, gaps, max_gap_frames, every_marker)
+    notes += _gap_notes(trial, gaps, max_gap_frames, rebuilt, ~valid)
+    notes += _stand_in_notes(trial, names, stand_in, ~valid)
     issued = _warn(trial, plan, decisions, sanity.warnings)
     notes += sanity.warnings
 
@@ -203,6 +224,9 @@ def compute_kinematic_com(
         rules=plan.rules,
         measurement_units=tuple(decisions),
         data_warnings=tuple(issued),
+        reconstructed=interpolated & valid,
+        stand_in=stand_in.any(axis=1) & valid,
+        reconstructions=tuple(rebuilt),
     )
 
 
@@ -230,6 +254,38 @@ def trial_measurements(
     }
     measurements, decisions = measurement_units(trial.subject, landmarks)
     return measurements, decisions, plan
+
+
+def _reconstructed_centres(
+    trial: Trial, landmarks: dict[str, np.ndarray], plan: Plan, hip: str, sex: str
+) -> tuple:
+    """Landmarks with their long gaps reconstructed (:mod:`.reconstruction`), then the subject
+    dimensions and joint centres. Where a landmark is still missing, the hip joint centres
+    (fixed in the pelvis and in the thigh) join the thigh's markers and the reconstruction is
+    tried once more: a Plug-in Gait thigh has only two markers, both on its lateral line."""
+    landmarks, _, rebuilt = reconstruct_landmarks(landmarks, trial.first_frame)
+
+    def centres(marks):
+        measurements, decisions = measurement_units(trial.subject, marks)
+        dims = subject_dimensions(measurements, marks, plan, hip)
+        points, rule_notes = joint_centres(marks, plan, dims, hip, sex)
+        return points, dims, decisions, rule_notes
+
+    points, dims, decisions, rule_notes = centres(landmarks)
+    still = [name for name, x in landmarks.items() if missing_rows(x).any()]
+    hips = {f"{s}HJC": f"thigh_{s.lower()}" for s in "LR" if f"{s}HJC" in points}
+    if still and hips:
+        membership = {**LANDMARK_SEGMENT, **hips}
+        again, _, second = reconstruct_landmarks(
+            {**landmarks, **{k: points[k] for k in hips}}, trial.first_frame, membership
+        )
+        if any(not r.refused for r in second if r.landmark in still):
+            landmarks = {name: again[name] for name in landmarks}
+            points, dims, decisions, rule_notes = centres(landmarks)
+        retried = {r.landmark for r in second if r.landmark in still}
+        rebuilt = [r for r in rebuilt if r.landmark not in retried or not r.refused]
+        rebuilt += [r for r in second if r.landmark in retried]
+    return landmarks, points, dims, decisions, rule_notes, rebuilt
 
 
 def _unit_notes(decisions: list[MeasurementUnit]) -> list[str]:
@@ -308,9 +364,15 @@ def _filled_markers(
 
 
 def _gap_notes(
-    trial: Trial, gaps: list[GapRecord], max_gap_frames: int, every_marker: np.ndarray
+    trial: Trial,
+    gaps: list[GapRecord],
+    max_gap_frames: int,
+    rebuilt: list[Reconstruction],
+    undetermined: np.ndarray,
 ) -> list[str]:
-    """Notes on the filled gaps and on the open ones; the latter also as a DataWarning."""
+    """Notes on the filled, reconstructed, refused and open gaps; all but the first also as
+    DataWarnings: one line per reconstructed landmark, one per refused stretch, one for the
+    frames where kin stays NaN."""
     notes = []
     if filled_runs := [g for g in gaps if g.filled]:
         markers = sorted({g.marker for g in filled_runs})
@@ -318,17 +380,64 @@ def _gap_notes(
             f"{len(filled_runs)} gaps of at most {max_gap_frames} frames filled by PCHIP "
             f"interpolation ({', '.join(markers)})"
         )
-    if open_runs := [g for g in gaps if not g.filled]:
-        shown = ", ".join(f"{g.marker} {g.first_frame}-{g.last_frame}" for g in open_runs[:10])
-        more = f" and {len(open_runs) - 10} more" if len(open_runs) > 10 else ""
-        message = (
-            f"kinematic CoM is NaN on {int((~every_marker).sum())} frames where required markers "
-            f"are missing (C3D frames): {shown}{more}"
+    messages = []
+    for landmark in dict.fromkeys(r.landmark for r in rebuilt if not r.refused):
+        done = [r for r in rebuilt if r.landmark == landmark and not r.refused]
+        stretches = ", ".join(f"{r.first_frame}-{r.last_frame}" for r in done[:6])
+        more = f" and {len(done) - 6} more" if len(done) > 6 else ""
+        partners = ", ".join(dict.fromkeys(p for r in done for p in r.partners))
+        ways = "/".join(dict.fromkeys(r.method for r in done))
+        messages.append(
+            f"{landmark} reconstructed on {sum(r.frames for r in done)} frames (C3D frames "
+            f"{stretches}{more}) from {partners} ({ways}; fit residual median "
+            f"{np.median([r.residual_mm for r in done]):.1f} mm, max "
+            f"{max(r.max_residual_mm for r in done):.1f} mm; error where seen "
+            f"{max(r.error_mm for r in done):.1f} mm)"
         )
-        notes.append(message)
+    messages += [
+        f"{r.landmark} not reconstructed on C3D frames {r.first_frame}-{r.last_frame}: "
+        f"{r.reason}; left NaN"
+        for r in rebuilt
+        if r.refused
+    ]
+    if undetermined.any():
+        lost = sorted({g.marker for g in gaps if not g.filled})
+        messages.append(
+            f"kinematic CoM is NaN on {int(undetermined.sum())} frames where the body is not "
+            f"determined by the markers seen (C3D frames "
+            f"{_frame_runs(trial, undetermined)}; markers missing there: {', '.join(lost)})"
+        )
+    for message in messages:
         # attributed to the caller of compute_kinematic_com (this <- compute_kinematic_com <- it)
         warnings.warn(f"{trial.path}: {message}", DataWarning, stacklevel=3)
-    return notes
+    return notes + messages
+
+
+def _stand_in_notes(
+    trial: Trial, names: tuple[str, ...], stand_in: np.ndarray, undetermined: np.ndarray
+) -> list[str]:
+    """One DataWarning (and note) per segment whose CoM stands in from a neighbour's frame."""
+    messages = []
+    for s in np.flatnonzero(stand_in.any(axis=0)):
+        frames = stand_in[:, s] & ~undetermined
+        if frames.any():
+            messages.append(
+                f"segment {names[s]} cannot be built from its markers on {int(frames.sum())} "
+                f"frames (C3D frames {_frame_runs(trial, frames)}): its CoM is taken at its "
+                "median position in the frame of its neighbour towards the pelvis"
+            )
+    for message in messages:
+        # attributed to the caller of compute_kinematic_com (this <- compute_kinematic_com <- it)
+        warnings.warn(f"{trial.path}: {message}", DataWarning, stacklevel=3)
+    return messages
+
+
+def _frame_runs(trial: Trial, mask: np.ndarray, shown: int = 6) -> str:
+    """The runs of ``mask`` as C3D frame ranges, the first ``shown`` of them."""
+    found = runs(mask)
+    first = trial.first_frame
+    text = ", ".join(f"{first + a}-{first + b - 1}" for a, b in found[:shown])
+    return text + (f" and {len(found) - shown} more" if len(found) > shown else "")
 
 
 def _resolve_markers(trial: Trial, plan: Plan, seen: np.ndarray) -> dict[str, tuple[int, ...]]:
