@@ -709,31 +709,42 @@ def test_short_gap_is_filled_by_pchip_and_recorded():
     assert any("PCHIP" in note for note in result.notes)
 
 
-def test_long_gap_leaves_exactly_those_frames_nan_with_a_warning():
+def test_long_gap_is_reconstructed_or_stood_in_and_named_once():
     trial = moving_trial()
     points = trial.points.copy()
     points[10:30, PIG_LABELS.index("RFIN")] = np.nan  # 20 frames > 10
     points[40:43, PIG_LABELS.index("LTOE"), 1] = np.nan  # one coordinate missing: a gap too
-    with pytest.warns(DataWarning, match=r"RFIN 111-130"):
+    with pytest.warns(DataWarning, match=r"111-130") as caught:
         result = compute_kinematic_com(replace(trial, points=points), max_gap_frames=2)
-    expected_invalid = np.zeros(60, bool)
-    expected_invalid[10:30] = expected_invalid[40:43] = True
-    np.testing.assert_array_equal(~result.valid, expected_invalid)
-    assert np.isnan(result.com[expected_invalid]).all()
-    assert np.isfinite(result.com[~expected_invalid]).all()
+    assert sum("RFIN" in str(w.message) or "hand_r" in str(w.message) for w in caught) == 1
+    assert result.valid.all() and np.isfinite(result.com).all()  # the pelvis is seen throughout
+    expected = np.zeros(60, bool)
+    expected[10:30] = expected[40:43] = True
+    np.testing.assert_array_equal(result.reconstructed, expected)
     records = {(g.marker, g.first_frame, g.last_frame, g.filled) for g in result.gaps}
     assert records == {("RFIN", 111, 130, False), ("LTOE", 141, 143, False)}
 
 
-def test_gap_at_the_edges_is_never_extrapolated():
+def test_gap_at_the_edges_is_never_interpolated_but_reconstructed():
     trial = moving_trial()
     points = trial.points.copy()
     points[:2, PIG_LABELS.index("C7")] = np.nan
-    points[-1, PIG_LABELS.index("RASI")] = np.nan
-    with pytest.warns(DataWarning):
+    with pytest.warns(DataWarning, match="C7 reconstructed on 2 frames"):
         result = compute_kinematic_com(replace(trial, points=points))
-    np.testing.assert_array_equal(np.flatnonzero(~result.valid), [0, 1, 59])
+    assert result.valid.all()
     assert all(not g.filled for g in result.gaps)
+    np.testing.assert_array_equal(np.flatnonzero(result.reconstructed), [0, 1])
+    exact = compute_kinematic_com(trial)
+    assert np.abs(result.com - exact.com).max() < 1e-3
+
+
+def test_pelvis_lost_leaves_kin_nan_there():
+    trial = moving_trial()
+    points = trial.points.copy()
+    points[20:35] = np.nan  # every marker: nothing determines the body there
+    with pytest.warns(DataWarning, match="kinematic CoM is NaN on 15 frames"):
+        result = compute_kinematic_com(replace(trial, points=points))
+    np.testing.assert_array_equal(np.flatnonzero(~result.valid), np.arange(20, 35))
 
 
 def test_max_gap_frames_is_configurable():
@@ -742,8 +753,9 @@ def test_max_gap_frames_is_configurable():
     points[20:26, PIG_LABELS.index("LKNE")] = np.nan  # 6 frames
     gappy = replace(trial, points=points)
     assert compute_kinematic_com(gappy, max_gap_frames=6).valid.all()
-    with pytest.warns(DataWarning):
-        assert compute_kinematic_com(gappy, max_gap_frames=5).valid.sum() == 54
+    with pytest.warns(DataWarning, match="LKNE reconstructed on 6 frames"):
+        longer = compute_kinematic_com(gappy, max_gap_frames=5)  # not interpolated: rebuilt
+    assert longer.valid.all() and [r.landmark for r in longer.reconstructions] == ["LKNE"]
     with pytest.raises(ComfusionError, match="must not be negative"):
         compute_kinematic_com(gappy, max_gap_frames=-1)
     with pytest.raises(ComfusionError, match="whole number"):
