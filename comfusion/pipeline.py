@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._shared.arrays import dilate, interpolate_nan, missing_rows, second_difference
+from ._shared.arrays import dilate, interpolate_nan, missing_rows, runs, second_difference
 from ._shared.constants import GRAVITY
 from ._shared.filtering import lowpass
 from .errors import ComfusionError, DataWarning
@@ -55,6 +55,7 @@ __all__ = [
     "Estimate",
     "Fused",
     "FusionInputs",
+    "bridge_kin_gaps",
     "contact_and_mass",
     "estimate",
     "estimate_trial",
@@ -64,6 +65,7 @@ __all__ = [
     "handover_weight",
     "kinematic_com",
     "plate_cues",
+    "reconstruction_counts",
     "static_mass",
 ]
 
@@ -116,6 +118,9 @@ class Estimate:
     segment_names: tuple[str, ...] = ()
     segment_com: np.ndarray | None = None  # (n, S, 3) m, with Options(segments=True)
     segment_mass_kg: np.ndarray | None = None  # (S,) kg, from the mass used
+    reconstructed: np.ndarray | None = None  # (n,) bool, frames holding markers not measured
+    reconstruction: dict | None = None  # counts: see reconstruction_counts
+
 
     @property
     def n_frames(self) -> int:
@@ -321,21 +326,67 @@ def fusion_inputs(
     moment: np.ndarray,
     up: VerticalAxis,
     fs: float,
+    kin_stand_in: np.ndarray | None = None,
 ) -> FusionInputs:
     """Build :class:`FusionInputs` from the pipeline's signals: ``kin``, ``cp`` (n, 3) m, ``acc``
     (n, 3) m/s², ``complete`` and ``contact`` (n,) bool, ``force`` N and ``moment`` N·m about
-    the lab origin (n, 3). Raises ComfusionError when kin is missing on every frame."""
+    the lab origin (n, 3). ``kin_stand_in`` (n,) bool: frames where kin holds a segment standing
+    in for one its markers cannot build; on wrench-complete frames they are treated as missing.
+
+    A kinematic gap does not end a wrench-complete window: inside it kin is bridged by the
+    double integral of acc, anchored on kin at both ends (:func:`bridge_kin_gaps`), and cp is
+    the central axis at that height, so the fused CoM there is the plates' (a Kalman filter is
+    given the gap as missing measurements and predicts). A gap at a trial's end or where the
+    wrench is incomplete stays unusable. Raises ComfusionError when kin is missing on every
+    frame."""
+    kin = np.array(kin, dtype=float)
+    if kin_stand_in is not None:
+        kin[np.asarray(kin_stand_in, bool) & complete] = np.nan
     kin_missing = missing_rows(kin)
     if kin_missing.all():
         raise ComfusionError("no frame has a usable value (the markers the CoM needs are missing)")
-    kin_filled = interpolate_nan(kin)
-    usable = complete & ~kin_missing  # the wrench is the body's and kin anchors the fusion
+    bridged, bridge = bridge_kin_gaps(kin, acc, complete, fs)
+    kin_filled = np.where(bridge[:, None], bridged, interpolate_nan(kin))
+    usable = complete & (~kin_missing | bridge)  # the wrench is the body's; kin anchors it
+    if bridge.any():
+        with np.errstate(invalid="ignore"):
+            axis = central_axis_at_height(kin_filled, force, moment, up.unit)
+        cp = np.array(cp, dtype=float)
+        cp[bridge] = np.where(contact[bridge, None], axis[bridge], kin_filled[bridge])
     acc_in = np.where(usable[:, None], acc, second_difference(kin_filled, fs))
     cp_in = np.where(usable[:, None] & np.isfinite(cp), cp, kin_filled)
     acc_in = np.where(np.isfinite(acc_in), acc_in, 0.0)
     return FusionInputs(
         kin_filled, kin, kin_missing, acc_in, cp_in, usable, contact, force, moment, up, fs
     )
+
+
+def bridge_kin_gaps(
+    kin: np.ndarray, acc: np.ndarray, complete: np.ndarray, fs: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """kin (n, 3) m across its interior gaps where the wrench is complete throughout: the double
+    integral of ``acc`` (n, 3) m/s² (trapezoidal, ``fs`` Hz) from the last frame before the gap,
+    plus the straight line that makes it meet kin on the first frame after it. Returns the
+    bridged copy and the mask (n,) of the bridged frames."""
+    out = np.array(kin, dtype=float)
+    bridge = np.zeros(len(out), dtype=bool)
+    dt = 1.0 / fs
+    for a, b in runs(missing_rows(out)):
+        if a == 0 or b == len(out) or not complete[a - 1 : b + 1].all():
+            continue
+        segment = acc[a - 1 : b + 1]
+        if not np.isfinite(segment).all():
+            continue
+        velocity = np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (segment[1:] + segment[:-1]), 0)])
+        position = np.concatenate(
+            [[np.zeros(3)], np.cumsum(0.5 * (velocity[1:] + velocity[:-1]), 0)]
+        )
+        position *= dt * dt
+        ramp = np.linspace(0.0, 1.0, b - a + 2)[:, None]
+        line = out[a - 1] + ramp * (out[b] - out[a - 1] - position[-1])
+        out[a:b] = (position + line)[1:-1]
+        bridge[a:b] = True
+    return out, bridge
 
 
 @dataclass(frozen=True)
@@ -440,10 +491,10 @@ def handover_weight(usable: np.ndarray, fs: float, causal: bool) -> np.ndarray:
 
 def hand_over(fused: np.ndarray, inputs: FusionInputs, causal: bool) -> np.ndarray:
     """The output CoM (n, 3) m: ``fused`` where the wrench is usable, kin where not, blended by
-    :func:`handover_weight`; NaN exactly where kin is missing."""
+    :func:`handover_weight`; NaN exactly where kin is missing and the wrench is not usable."""
     weight = handover_weight(inputs.usable, inputs.fs, causal)[:, None]
     com = inputs.kin + weight * (fused - inputs.kin)
-    com[inputs.kin_missing] = np.nan
+    com[inputs.kin_missing & ~inputs.usable] = np.nan
     return com
 
 
@@ -509,6 +560,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
             signals.moment,
             signals.up,
             fs,
+            kin_stand_in=body.stand_in,
         )
         fused = fuse(inputs, options)
         notes += list(fused.notes)
@@ -518,7 +570,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
             return _kinematic_only(trial, options, body, notes, up, departure)
         crossovers = fused.crossovers_hz
         if fused.components is not None and options.components:
-            missing = inputs.kin_missing[:, None]
+            missing = (inputs.kin_missing & ~inputs.usable)[:, None]
             components = {k: np.where(missing, np.nan, v) for k, v in fused.components.items()}
         if not inputs.usable.any():
             notes.append("the wrench is never complete: the estimate is the kinematic CoM")
@@ -611,6 +663,9 @@ def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
         fields["segment_mass_kg"] = (
             None if mass is None else np.asarray(body.segment_mass_fraction) * mass
         )
+    if body.reconstructed is not None:
+        fields["reconstructed"] = body.reconstructed
+        fields["reconstruction"] = reconstruction_counts(body)
     return Estimate(
         path=trial.path,
         frame=trial.frame_numbers,
@@ -622,6 +677,21 @@ def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
         analog_rate_hz=trial.analog_rate_hz,
         **fields,
     )
+
+
+def reconstruction_counts(body) -> dict:
+    """The provenance counts of a :class:`~comfusion.body.KinematicCoM`'s gap handling: markers
+    reconstructed, frames holding a marker not measured, the longest reconstructed stretch
+    (frames), stretches refused, frames where a segment stood in."""
+    done = [r for r in body.reconstructions if not r.refused]
+    return {
+        "markers": len({r.landmark for r in done}),
+        "frames": int(np.count_nonzero(body.reconstructed)),
+        "longest_stretch_frames": max((r.frames for r in done), default=0),
+        "refused_stretches": sum(r.refused for r in body.reconstructions),
+        "stand_in_frames": int(np.count_nonzero(body.stand_in)),
+        "max_residual_mm": round(max((r.max_residual_mm for r in done), default=0.0), 1),
+    }
 
 
 def estimate(source: str | Path | Trial, options: Options | None = None) -> Estimate:
