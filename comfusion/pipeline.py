@@ -121,7 +121,6 @@ class Estimate:
     reconstructed: np.ndarray | None = None  # (n,) bool, frames holding markers not measured
     reconstruction: dict | None = None  # counts: see reconstruction_counts
 
-
     @property
     def n_frames(self) -> int:
         return len(self.frame)

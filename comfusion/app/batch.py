@@ -56,6 +56,7 @@ class TaskResult:
     mass_source: str | None = None
     contact_pct: float | None = None
     wrench_complete_pct: float | None = None
+    reconstruction: dict | None = None  # markers, frames, longest stretch... (provenance's)
     method: str | None = None
     seconds: float | None = None
     error: str | None = None
@@ -240,6 +241,7 @@ def _summary(task: Task, estimate, seconds: float) -> TaskResult:
         mass_source=estimate.mass_source,
         contact_pct=round(100 * float(np.mean(estimate.contact)), 1),
         wrench_complete_pct=round(100 * float(np.mean(estimate.wrench_complete)), 1),
+        reconstruction=estimate.reconstruction,
         method=estimate.options.method,
         seconds=round(seconds, 3),
     )

@@ -22,6 +22,7 @@ __all__ = [
     "HDF5_VECTORS",
     "OUTPUT_SUFFIXES",
     "PROVENANCE_KEYS",
+    "RECONSTRUCTED_COLUMN",
     "UNITS",
     "VECTORS",
     "output_name",
@@ -38,6 +39,9 @@ CSV_COLUMNS = [
     "contact",
     "wrench_complete",
 ]
+# The first column after the contract header: 1 on frames whose kinematic CoM holds a marker
+# not measured there (interpolated, reconstructed from its cluster, or a segment standing in).
+RECONSTRUCTED_COLUMN = "reconstructed"
 # Units of every dataset and column family.
 UNITS = {
     "frame": "1",
@@ -54,7 +58,7 @@ UNITS = {
 DECIMALS = {"time": 6, "com": 6, "kin": 6, "cp": 6, "cop": 6, "acc": 5, "grf": 3, "part": 6}
 # HDF5: one group per trial holding these datasets (vectors N x 3, masks int8).
 HDF5_VECTORS = ("time", *VECTORS)
-HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete")
+HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete", RECONSTRUCTED_COLUMN)
 # Group attributes that tell whether a group is current: a rerun with the same settings skips a
 # trial whose group has its fingerprint and its source's mtime (or, if touched, SHA-256).
 HDF5_FRESHNESS = ("fingerprint", "source_sha256", "source_mtime_ns")
@@ -75,6 +79,7 @@ _DECIDED_KEYS = (
     "analog_rate_hz",
     "vertical_axis",
     "segment_mass_kg",
+    "reconstruction",
 )
 _SETTING_KEYS = tuple(
     info.record

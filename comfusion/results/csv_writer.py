@@ -14,9 +14,9 @@ import numpy as np
 
 from .._shared.files import atomic_path
 from ..pipeline import Estimate
-from .contract import DECIMALS, VECTORS
+from .contract import DECIMALS, RECONSTRUCTED_COLUMN, VECTORS
 
-__all__ = ["csv_text", "estimate_columns", "estimate_table", "write_csv"]
+__all__ = ["csv_text", "estimate_columns", "estimate_table", "reconstructed_flags", "write_csv"]
 
 
 def estimate_columns(estimate: Estimate) -> list[tuple[str, np.ndarray, int | None]]:
@@ -32,6 +32,7 @@ def estimate_columns(estimate: Estimate) -> list[tuple[str, np.ndarray, int | No
             columns.append((f"{name}_{axis}", column, DECIMALS[name]))
     columns.append(("contact", estimate.contact.astype(np.int8), None))
     columns.append(("wrench_complete", estimate.wrench_complete.astype(np.int8), None))
+    columns.append((RECONSTRUCTED_COLUMN, reconstructed_flags(estimate), None))
     for name, values in (estimate.components or {}).items():
         for axis, column in zip("xyz", values.T, strict=True):
             columns.append((f"{name}_{axis}", column, DECIMALS["part"]))
@@ -41,6 +42,12 @@ def estimate_columns(estimate: Estimate) -> list[tuple[str, np.ndarray, int | No
                 values = estimate.segment_com[:, k, axis]
                 columns.append((f"seg_{name}_{'xyz'[axis]}", values, DECIMALS["com"]))
     return columns
+
+
+def reconstructed_flags(estimate: Estimate) -> np.ndarray:
+    """(n,) int8: 1 on frames whose kin holds a marker not measured there (0 when unknown)."""
+    flags = estimate.reconstructed
+    return np.zeros(estimate.n_frames, np.int8) if flags is None else flags.astype(np.int8)
 
 
 def estimate_table(estimate: Estimate):

@@ -22,7 +22,8 @@ import numpy as np
 from .._shared.files import atomic_path, file_lock
 from ..errors import ComfusionError
 from ..pipeline import Estimate
-from .contract import HDF5_FRESHNESS, HDF5_VECTORS, UNITS
+from .contract import HDF5_FRESHNESS, HDF5_VECTORS, RECONSTRUCTED_COLUMN, UNITS
+from .csv_writer import reconstructed_flags
 from .provenance import provenance
 
 __all__ = ["current_groups", "write_hdf5"]
@@ -48,6 +49,7 @@ def _write_group(handle, estimate: Estimate, record: dict, name: str) -> None:
         group.create_dataset(key, data=getattr(estimate, key), compression="gzip", shuffle=True)
     group.create_dataset("contact", data=estimate.contact.astype(np.int8))
     group.create_dataset("wrench_complete", data=estimate.wrench_complete.astype(np.int8))
+    group.create_dataset(RECONSTRUCTED_COLUMN, data=reconstructed_flags(estimate))
     for key, values in (estimate.components or {}).items():
         group.create_dataset(key, data=values, compression="gzip", shuffle=True)
     if estimate.segment_com is not None:

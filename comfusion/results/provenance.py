@@ -57,6 +57,7 @@ def provenance(estimate: Estimate, fingerprint: str | None = None) -> dict:
         "analog_rate_hz": estimate.analog_rate_hz,
         "vertical_axis": estimate.vertical_axis.label,
         "segment_mass_kg": _segment_masses(estimate),
+        "reconstruction": estimate.reconstruction,
         "units": {
             "position": UNITS["com"],
             "acceleration": UNITS["acc"],
