@@ -22,7 +22,7 @@ from comfusion.app.cli import main
 from comfusion.errors import ComfusionError
 from comfusion.io import read_trial
 from comfusion.pipeline import Options
-from comfusion.results.contract import CSV_COLUMNS
+from comfusion.results.contract import CSV_COLUMNS, RECONSTRUCTED_COLUMN
 
 
 def cli(*args):
@@ -97,7 +97,8 @@ def test_csv_contract_and_rerun_skip(tmp_path):
     assert cli("run", trial).exit_code == 0
     output = tmp_path / "walk.com.csv"
     table = pd.read_csv(output)
-    assert list(table.columns) == CSV_COLUMNS
+    assert list(table.columns) == [*CSV_COLUMNS, RECONSTRUCTED_COLUMN]  # the header, then more
+    assert set(table[RECONSTRUCTED_COLUMN]) <= {0, 1}
     frames = read_trial(trial).frame_numbers
     np.testing.assert_array_equal(table["frame"], frames)
     assert set(table["contact"].unique()) <= {0, 1}
@@ -116,7 +117,7 @@ def test_stdout_output(tmp_path):
     result = cli("run", walk, "-o", "-", "--quiet")
     assert result.exit_code == 0
     lines = result.stdout.splitlines()
-    assert lines[0] == ",".join(CSV_COLUMNS)
+    assert lines[0] == ",".join([*CSV_COLUMNS, RECONSTRUCTED_COLUMN])
     assert len(lines) == read_trial(walk).n_frames + 1
 
 

@@ -277,14 +277,15 @@ def simulate(output, **settings) -> None:
 
 def _validate_params() -> list[click.Option]:
     """The scenarios come from the simulator (imported only when ``validate`` is used)."""
-    from ..sim import SCENARIOS
+    from ..sim import GAP_SCENARIOS, SCENARIOS
 
     return [
         click.Option(
             ["--scenario", "scenarios"],
             multiple=True,
-            type=click.Choice(list(SCENARIOS)),
-            help="Scenario to simulate (repeat; default: all).",
+            type=click.Choice([*SCENARIOS, *GAP_SCENARIOS]),
+            help="Scenario to simulate (repeat; default: all without +gaps; '+gaps': realistic "
+            "marker gaps, 0.2-2 s on head, hand, trunk, thigh and foot markers).",
         )
     ]
 

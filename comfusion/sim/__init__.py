@@ -48,13 +48,14 @@ The subpackage, in the order data flows through it (each module imports only mod
 =============== ================================================================================
 """
 
-from .config import SCENARIOS, SimulationConfig
+from .config import GAP_SCENARIOS, SCENARIOS, SimulationConfig, scenario_config
 from .plates import SimulatedPlate
 from .simulation import Simulation, simulate
 from .truebody import JOINT_CENTRES, MARKERS, SEGMENTS, TrueBody, TrueSegment
 from .write import TRUTH_CSV_COLUMNS, output_paths, write_simulation
 
 __all__ = [
+    "GAP_SCENARIOS",
     "JOINT_CENTRES",
     "MARKERS",
     "SCENARIOS",
@@ -66,6 +67,7 @@ __all__ = [
     "TrueBody",
     "TrueSegment",
     "output_paths",
+    "scenario_config",
     "simulate",
     "write_simulation",
 ]

@@ -20,6 +20,9 @@ from ..errors import ComfusionError
 __all__ = ["SCENARIOS", "SimulationConfig"]
 
 SCENARIOS = ("treadmill-walk", "treadmill-run", "overground-walk", "standing")
+GAP_KINDS = ("random", "realistic")
+# The wrench-complete scenarios with realistic marker gaps (validate: "<scenario>+gaps").
+GAP_SCENARIOS = tuple(f"{s}+gaps" for s in SCENARIOS if s != "overground-walk")
 # The marker protocols (their labels and placement: comfusion.sim.protocols).
 PROTOCOL_NAMES = (
     "plugin-gait",
@@ -106,6 +109,11 @@ class SimulationConfig:
     gaps: int = _option(0, "number of marker gaps")
     gap_min_s: float = _option(0.05, "shortest gap", "s")
     gap_max_s: float = _option(0.4, "longest gap", "s")
+    gap_kind: str = _option(
+        "random",
+        "random (gap_min_s-gap_max_s on any marker) | realistic (0.2-2 s on head, hand, trunk, "
+        "thigh and foot markers; `gaps` of them, default one per 4 s and at least 2)",
+    )
     write_processing: bool = _option(
         True, "write PROCESSING subject measurements (Bodymass, widths...)"
     )
@@ -232,6 +240,8 @@ def _check_noise_and_gaps(cfg: SimulationConfig) -> None:
         _fail("gesticulation above 2 is not supported")
     if not (isinstance(cfg.gaps, int) and cfg.gaps >= 0):
         _fail(f"gaps must be a non-negative integer, got {cfg.gaps!r}")
+    if cfg.gap_kind not in GAP_KINDS:
+        _fail(f"gap_kind must be one of {', '.join(GAP_KINDS)}, got {cfg.gap_kind!r}")
     if not 0 < cfg.gap_min_s <= cfg.gap_max_s:
         _fail("gap durations must satisfy 0 < gap_min_s <= gap_max_s")
     nyquist = cfg.analog_rate_hz / 2
@@ -259,3 +269,14 @@ def _check_gait_and_plates(cfg: SimulationConfig) -> None:
         allowed = _ALLOWED_PLATES[cfg.scenario]
         if cfg.n_plates not in allowed:
             _fail(f"n_plates must be one of {allowed} for {cfg.scenario}, got {cfg.n_plates!r}")
+
+
+def scenario_config(scenario: str, **settings) -> SimulationConfig:
+    """The config of a scenario name of :data:`SCENARIOS` or :data:`GAP_SCENARIOS` (the latter:
+    the scenario with ``gap_kind="realistic"``); ``settings`` as SimulationConfig's fields."""
+    base, plus, extra = scenario.partition("+")
+    if plus and extra != "gaps":
+        _fail(f"unknown scenario {scenario!r}")
+    if plus:
+        settings.setdefault("gap_kind", "realistic")
+    return SimulationConfig(scenario=base, **settings)

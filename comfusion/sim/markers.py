@@ -96,8 +96,40 @@ def measured_markers(
                 out[:, i] += rotate(rotations[:, s], local)
     if cfg.marker_noise_m > 0:
         out += cfg.marker_noise_m * rng_noise.standard_normal(out.shape)
-    out[_gap_mask(cfg, rng_gaps, n, out.shape[1])] = np.nan
+    if cfg.gap_kind == "realistic":
+        out[_realistic_gaps(cfg, rng_gaps, n, segments)] = np.nan
+    else:
+        out[_gap_mask(cfg, rng_gaps, n, out.shape[1])] = np.nan
     return out
+
+
+# Segments whose markers a camera loses in ordinary captures (arms across the body, a bent head,
+# the thigh behind the other leg, a foot behind the treadmill's frame), and the gap lengths, s.
+_OCCLUDED = ("head_neck", "torso", "hand", "thigh", "foot")
+_REALISTIC_GAP_S = (0.2, 2.0)
+
+
+def _realistic_gaps(cfg: SimulationConfig, rng, n_frames: int, segments) -> np.ndarray:
+    """(n_frames, n_markers) True where a marker is missing: ``cfg.gaps`` gaps (default one per
+    4 s, at least 2) of 0.2-2 s on markers of the head, trunk, hands, thighs and feet, inside
+    the trial (0.5 s from either end), cycling over those segment kinds."""
+    mask = np.zeros((n_frames, len(segments)), dtype=bool)
+    duration = n_frames / cfg.point_rate_hz
+    count = cfg.gaps or max(2, round(duration / 4))
+    margin = round(0.5 * cfg.point_rate_hz)
+    for k in range(count):
+        kind = _OCCLUDED[k % len(_OCCLUDED)]
+        members = [i for i, s in enumerate(segments) if s.startswith(kind)]
+        if not members:
+            continue
+        marker = members[int(rng.integers(len(members)))]
+        length = round(rng.uniform(*_REALISTIC_GAP_S) * cfg.point_rate_hz)
+        length = min(length, n_frames - 2 * margin - 1)
+        if length < 1:
+            continue
+        start = int(rng.integers(margin, n_frames - margin - length))
+        mask[start : start + length, marker] = True
+    return mask
 
 
 def _gap_mask(cfg: SimulationConfig, rng, n_frames: int, n_markers: int) -> np.ndarray:

@@ -71,10 +71,10 @@ def run_case(
     from .._shared.constants import GRAVITY
     from ..errors import DataWarning
     from ..pipeline import Options, estimate
-    from ..sim import SimulationConfig, simulate, write_simulation
+    from ..sim import scenario_config, simulate, write_simulation
 
     path = Path(workdir) / f"{scenario}_seed{seed}.c3d"
-    config = SimulationConfig(scenario=scenario, seed=seed, duration_s=duration_s)
+    config = scenario_config(scenario, seed=seed, duration_s=duration_s)  # "+gaps": realistic
     write_simulation(simulate(config), path)
     truth = np.loadtxt(path.with_suffix(".truth.csv"), delimiter=",", skiprows=1, usecols=(1, 2, 3))
     errors, flights, complete_errors, spikes = {}, {}, {}, {}
