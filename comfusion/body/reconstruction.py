@@ -126,11 +126,15 @@ def reconstruct_landmarks(
         method = np.full(len(x), "", dtype=object)
         used = np.full(len(x), None, dtype=object)
         refused = np.zeros(len(x), dtype=bool)
-        for way, partners in (("rigid", own), ("distances", _steady(name, own + near, landmarks))):
+        steady = _steady(name, own + near, landmarks)
+        for way, partners in (("rigid", own), ("hinge", steady)):
             todo = ~seen[name] & np.isnan(values[:, 0])
-            for group, frames in _patterns(partners, seen, todo, minimum=3):
-                fit = _rigid if way == "rigid" else _distances
-                got = fit(landmarks, name, group, seen, frames)
+            fewest = 3 if way == "rigid" else 2
+            for group, frames in _patterns(partners, seen, todo, minimum=fewest):
+                if way == "rigid":
+                    got = _rigid(landmarks, name, group, seen, frames)
+                else:
+                    got = _hinge(landmarks, name, group, seen, frames, own + near)
                 if got is None:
                     continue
                 position, frame_residual, way_error = got
@@ -220,54 +224,91 @@ def _rigid(landmarks, name, group, seen, frames):
     return position, residual, error
 
 
-def _distances(landmarks, name, group, seen, frames):
-    """Trilateration way: (positions (m, 3), distance misfit RMS (m,), measured error) or None."""
-    learn = _learning(seen, name, group)
+def _hinge(landmarks, name, group, seen, frames, references):
+    """Hinge way: (positions (m, 3), distance misfit RMS (m,), measured error) or None.
+
+    The two steadiest partners put the landmark on a circle about the line through them, at its
+    median distance along and from that line (a thigh's knee marker about its hip centre and
+    thigh marker: exact for a rigid thigh); its
+    angle on that circle, measured from the direction of a reference marker (of the segment or a
+    neighbour: the one that keeps that angle steadiest where the landmark is seen), is
+    interpolated across the gap from the frames that bound it. The other steady partners' distances
+    check each frame (their RMS misfit is the residual); the measured error hides the landmark
+    for as long as the longest gap the way fills."""
+    learn = _learning(seen, name, group[:2])
     if len(learn) < MIN_LEARNING_FRAMES:
         return None
-    partners = np.stack([landmarks[p] for p in group], axis=1)  # (n, k, 3)
     target = landmarks[name]
-    radius = np.median(np.linalg.norm(target[learn, None] - partners[learn], axis=2), axis=0)
-    offset = target[learn] - partners[learn].mean(axis=1)  # start: the landmark's offset from
-    side = np.sign(np.median(_side(partners[learn], target[learn])))  # the partners, bridged
+    p0, p1 = landmarks[group[0]], landmarks[group[1]]
+    radius = _hinge_shape(p0[learn], p1[learn], target[learn])
+    longest = max((b - a for a, b in runs(np.isin(np.arange(len(target)), frames))), default=1)
+    ranked = []
+    for ref in dict.fromkeys(r for r in references if r not in group[:2] and r != name):
+        both = learn[seen[ref][learn]]
+        if len(both) >= MIN_LEARNING_FRAMES and seen[ref][frames].any():
+            angle = _angle(p0[both], p1[both], landmarks[ref][both], radius, target[both])
+            centred = np.angle(np.exp(1j * (angle - np.angle(np.mean(np.exp(1j * angle))))))
+            ranked.append((float(np.median(np.abs(centred))), ref, both, np.unwrap(angle)))
+    if not ranked:
+        return None
+    position = np.full((len(frames), 3), np.nan)
+    errors = []
+    for _, ref, both, angle in sorted(ranked, key=lambda r: r[0]):
+        todo = np.isnan(position[:, 0]) & seen[ref][frames]
+        if not todo.any():
+            continue
+        at = frames[todo]
+        position[todo] = _circle_point(
+            p0[at], p1[at], landmarks[ref][at], radius, np.interp(at, both, angle)
+        )
+        hide = (longest + 1) // 2
+        check = _check_frames(both)
+        guess = 0.5 * (np.interp(check - hide, both, angle) + np.interp(check + hide, both, angle))
+        known = _circle_point(p0[check], p1[check], landmarks[ref][check], radius, guess)
+        errors.append(float(np.median(np.linalg.norm(known - target[check], axis=1))))
+    residual = np.zeros(len(frames))
+    if len(group) > 2:
+        others = np.stack([landmarks[p] for p in group[2:]], axis=1)
+        known = _learning(seen, name, group)
+        if len(known) >= MIN_LEARNING_FRAMES:
+            reach = np.median(np.linalg.norm(target[known, None] - others[known], axis=2), axis=0)
+            misfit = np.linalg.norm(position[:, None] - others[frames], axis=2) - reach
+            residual = np.sqrt(np.mean(misfit**2, axis=1))
+    return position, residual, max(errors) if errors else np.inf
 
-    def place(at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        start = np.stack([np.interp(at, learn, offset[:, c]) for c in range(3)], axis=1)
-        x = partners[at].mean(axis=1) + start
-        for _ in range(25):  # Gauss-Newton on |x - p_k| = r_k
-            diff = x[:, None] - partners[at]
-            dist = np.maximum(np.linalg.norm(diff, axis=2), 1e-9)
-            jac = diff / dist[..., None]
-            res = dist - radius
-            normal = np.einsum("mki,mkj->mij", jac, jac) + 1e-9 * np.eye(3)
-            x = x - np.linalg.solve(normal, np.einsum("mki,mk->mi", jac, res)[..., None])[..., 0]
-        if len(group) == 3:  # three spheres meet twice: the side of the partners' plane learnt
-            x = _mirror(x, partners[at], side)
-        dist = np.linalg.norm(x[:, None] - partners[at], axis=2)
-        return x, np.sqrt(np.mean((dist - radius) ** 2, axis=1))
 
-    check = _check_frames(learn)
-    known, _ = place(check)
-    error = float(np.median(np.linalg.norm(known - target[check], axis=1)))
-    position, residual = place(frames)
-    return position, residual, error
+def _circle_frame(p0, p1, ref, shape):
+    """The hinge's frame: centre (m, 3) on the p0-p1 line at ``shape[0]`` m from p0, radius
+    ``shape[1]`` m, in-plane axes v (towards the reference marker's projection) and w (m, 3)."""
+    axis = p1 - p0
+    u = axis / np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-9)
+    centre = p0 + shape[0] * u
+    v = ref - centre
+    v -= np.einsum("mi,mi->m", v, u)[:, None] * u
+    v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
+    return centre, np.full(len(p0), shape[1]), v, np.cross(u, v)
 
 
-def _side(partners: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Signed volume of the first three partners (m, k, 3) and the point x (m, 3)."""
-    a, b, c = partners[:, 0], partners[:, 1], partners[:, 2]
-    return np.einsum("mi,mi->m", np.cross(b - a, c - a), x - a)
+def _hinge_shape(p0, p1, x) -> np.ndarray:
+    """Median distance of x along the p0-p1 line from p0, and from that line (m)."""
+    axis = p1 - p0
+    u = axis / np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-9)
+    along = np.einsum("mi,mi->m", x - p0, u)
+    away = np.linalg.norm(x - p0 - along[:, None] * u, axis=1)
+    return np.array([np.median(along), np.median(away)])
 
 
-def _mirror(x: np.ndarray, partners: np.ndarray, side: float) -> np.ndarray:
-    """x reflected through the plane of the first three partners where it lies on the other side
-    than ``side``."""
-    a, b, c = partners[:, 0], partners[:, 1], partners[:, 2]
-    normal = np.cross(b - a, c - a)
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
-    height = np.einsum("mi,mi->m", normal, x - a)
-    wrong = np.sign(height) != side
-    return np.where(wrong[:, None], x - 2 * height[:, None] * normal, x)
+def _angle(p0, p1, ref, shape, x):
+    """The angle (rad) of x about the p0-p1 line, from the reference marker's direction."""
+    centre, _, v, w = _circle_frame(p0, p1, ref, shape)
+    rel = x - centre
+    return np.arctan2(np.einsum("mi,mi->m", rel, w), np.einsum("mi,mi->m", rel, v))
+
+
+def _circle_point(p0, p1, ref, shape, angle):
+    """The point of the hinge's circle at ``angle`` (rad) from the reference's direction."""
+    centre, rho, v, w = _circle_frame(p0, p1, ref, shape)
+    return centre + rho[:, None] * (np.cos(angle)[:, None] * v + np.sin(angle)[:, None] * w)
 
 
 def _runs(
