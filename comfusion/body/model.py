@@ -177,6 +177,7 @@ def compute_kinematic_com(
         names,
         np.stack([geometry[name].origin for name in names], axis=1),
         np.stack([geometry[name].axes for name in names], axis=1),
+        _segment_markers(landmarks, names),
     )
     fractions = segment_mass_fractions(names, tab)
     com = whole_body_com(per_segment, fractions)
@@ -254,6 +255,19 @@ def trial_measurements(
     }
     measurements, decisions = measurement_units(trial.subject, landmarks)
     return measurements, decisions, plan
+
+
+def _segment_markers(
+    landmarks: Mapping[str, np.ndarray], names: tuple[str, ...]
+) -> dict[str, list[np.ndarray]]:
+    """Each segment's own landmarks (:data:`LANDMARK_SEGMENT`; de Leva's trunk holds the torso's
+    and the pelvis's), the anchors of a segment standing in."""
+    merged = {"torso": "trunk", "pelvis": "trunk"} if "trunk" in names else {}
+    out: dict[str, list[np.ndarray]] = {}
+    for landmark, positions in landmarks.items():
+        segment = LANDMARK_SEGMENT.get(landmark)
+        out.setdefault(merged.get(segment, segment), []).append(positions)
+    return out
 
 
 def _reconstructed_centres(
@@ -423,8 +437,9 @@ def _stand_in_notes(
         if frames.any():
             messages.append(
                 f"segment {names[s]} cannot be built from its markers on {int(frames.sum())} "
-                f"frames (C3D frames {_frame_runs(trial, frames)}): its CoM is taken at its "
-                "median position in the frame of its neighbour towards the pelvis"
+                f"frames (C3D frames {_frame_runs(trial, frames)}): its CoM is placed at its "
+                "median position relative to a marker it keeps (else to its neighbour's origin), "
+                "turned with its neighbour towards the pelvis"
             )
     for message in messages:
         # attributed to the caller of compute_kinematic_com (this <- compute_kinematic_com <- it)

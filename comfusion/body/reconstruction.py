@@ -387,30 +387,38 @@ def _ancestors(name: str, names: tuple[str, ...]) -> list[str]:
 
 
 def segment_stand_ins(
-    segment_com: np.ndarray, names: tuple[str, ...], origins: np.ndarray, axes: np.ndarray
+    segment_com: np.ndarray,
+    names: tuple[str, ...],
+    origins: np.ndarray,
+    axes: np.ndarray,
+    anchors: Mapping[str, list[np.ndarray]] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Segment CoMs (n, S, 3) m on the frames where a segment cannot be built, from its nearest
-    built neighbour towards the pelvis: at the median position it has in that neighbour's frame
-    (``origins`` (n, S, 3) m, ``axes`` (n, S, 3, 3), columns the unit axes) over the frames where
-    both exist. The pelvis (trunk) itself never stands in: without it the body is undetermined.
-    Returns the completed copy and the mask (n, S) of the stand-ins."""
+    built neighbour towards the pelvis (``origins`` (n, S, 3) m, ``axes`` (n, S, 3, 3), columns
+    the unit axes), at the median position it has over the frames where both exist: relative to
+    one of the segment's own markers still seen (``anchors``: per segment name, its markers'
+    trajectories (n, 3) m), turned by the neighbour's axes — a foot whose ankle centre is lost
+    keeps to its heel — else relative to the neighbour's origin. The pelvis (trunk) itself
+    never stands in: without it the body is undetermined. Returns the completed copy and the
+    mask (n, S) of the stand-ins."""
     out = np.array(segment_com, dtype=float)
     built = np.isfinite(out).all(axis=2)  # (n, S)
     frame_ok = np.isfinite(origins).all(axis=2) & np.isfinite(axes).all(axis=(2, 3))
     stand_in = np.zeros_like(built)
+    anchors = anchors or {}
     for s, name in enumerate(names):
         todo = ~built[:, s]
         for parent in _ancestors(name, names):
-            if not todo.any():
-                break
             p = names.index(parent)
-            both = built[:, s] & frame_ok[:, p]
-            at = todo & frame_ok[:, p]
-            if both.sum() < MIN_LEARNING_FRAMES or not at.any():
-                continue
-            rel = out[both, s] - origins[both, p]
-            local = np.median(np.einsum("nij,ni->nj", axes[both, p], rel), axis=0)
-            out[at, s] = origins[at, p] + np.einsum("nij,j->ni", axes[at, p], local)
-            stand_in[at, s] = True
-            todo &= ~at
+            own = sorted(anchors.get(name, []), key=lambda x: -np.isfinite(x[todo, 0]).sum())
+            for anchor in [*own, origins[:, p]]:
+                both = built[:, s] & frame_ok[:, p] & np.isfinite(anchor).all(axis=1)
+                at = todo & frame_ok[:, p] & np.isfinite(anchor).all(axis=1)
+                if both.sum() < MIN_LEARNING_FRAMES or not at.any():
+                    continue
+                rel = out[both, s] - anchor[both]
+                local = np.median(np.einsum("nij,ni->nj", axes[both, p], rel), axis=0)
+                out[at, s] = anchor[at] + np.einsum("nij,j->ni", axes[at, p], local)
+                stand_in[at, s] = True
+                todo &= ~at
     return out, stand_in
