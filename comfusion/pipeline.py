@@ -338,13 +338,15 @@ def fusion_inputs(
     given the gap as missing measurements and predicts). A gap at a trial's end or where the
     wrench is incomplete stays unusable. Raises ComfusionError when kin is missing on every
     frame."""
-    kin = np.array(kin, dtype=float)
+    model = np.array(kin, dtype=float)
+    kin = model.copy()
     if kin_stand_in is not None:
         kin[np.asarray(kin_stand_in, bool) & complete] = np.nan
+    bridged, bridge = bridge_kin_gaps(kin, acc, complete, fs)
+    kin = np.where(bridge[:, None], kin, model)  # a stand-in the plates cannot bridge stays
     kin_missing = missing_rows(kin)
     if kin_missing.all():
         raise ComfusionError("no frame has a usable value (the markers the CoM needs are missing)")
-    bridged, bridge = bridge_kin_gaps(kin, acc, complete, fs)
     kin_filled = np.where(bridge[:, None], bridged, interpolate_nan(kin))
     usable = complete & (~kin_missing | bridge)  # the wrench is the body's; kin anchors it
     if bridge.any():
