@@ -85,9 +85,11 @@ def test_a_bad_trial_never_stops_the_others(session, tmp_path):
     records = [json.loads(line) for line in log.read_text().splitlines()]
     assert len(records) == 4
     keys = {"file", "status", "frames", "mass_kg", "mass_source", "contact_pct", "method"}
-    assert keys | {"seconds", "error"} <= records[0].keys()
+    assert keys | {"seconds", "error", "reconstruction"} <= records[0].keys()
     failed = {Path(r["file"]).name for r in records if r["status"] == "failed"}
     assert failed == {"corrupt.c3d", "truncated.c3d"}
+    done = next(r for r in records if r["status"] == "done")
+    assert {"markers", "frames", "longest_stretch_frames"} <= done["reconstruction"].keys()
 
 
 def test_csv_contract_and_rerun_skip(tmp_path):

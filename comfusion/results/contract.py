@@ -58,7 +58,8 @@ UNITS = {
 DECIMALS = {"time": 6, "com": 6, "kin": 6, "cp": 6, "cop": 6, "acc": 5, "grf": 3, "part": 6}
 # HDF5: one group per trial holding these datasets (vectors N x 3, masks int8).
 HDF5_VECTORS = ("time", *VECTORS)
-HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete", RECONSTRUCTED_COLUMN)
+HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete")  # required to read
+# (RECONSTRUCTED_COLUMN is written beside them; files without it still read)
 # Group attributes that tell whether a group is current: a rerun with the same settings skips a
 # trial whose group has its fingerprint and its source's mtime (or, if touched, SHA-256).
 HDF5_FRESHNESS = ("fingerprint", "source_sha256", "source_mtime_ns")
