@@ -221,7 +221,7 @@ def test_fusion_runs_across_a_gap_where_the_pelvis_is_lost(walk):
     assert not inputs.usable[200:260].any()
 
 
-def test_outputs_carry_the_reconstructed_column_and_the_counts(walk):
+def test_outputs_carry_the_reconstructed_column_and_the_counts(walk, tmp_path):
     trial, _ = walk
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DataWarning)
@@ -232,6 +232,12 @@ def test_outputs_carry_the_reconstructed_column_and_the_counts(walk):
     assert record["reconstruction"]["markers"] == 1
     assert record["reconstruction"]["longest_stretch_frames"] == 100
     json.dumps(record)
+    h5py = pytest.importorskip("h5py")
+    from comfusion.results.hdf5_writer import write_hdf5
+
+    (group,) = write_hdf5([(result, None)], tmp_path / "study.h5")
+    with h5py.File(tmp_path / "study.h5", "r") as h5:
+        np.testing.assert_array_equal(h5[group]["reconstructed"][:], result.reconstructed)
 
 
 def test_realistic_gaps_hit_the_occluded_segments_for_0_2_to_2_s():
