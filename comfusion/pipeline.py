@@ -407,10 +407,15 @@ def fuse(inputs: FusionInputs, options: Options) -> Fused:
     from .fusion import classical_kalman, masuya_kalman
 
     smooth = options.mode == "zero-phase"
-    # the Kalman filters bridge kin's gaps themselves
+    # The Kalman filters bridge kin's gaps themselves; smoothing (which looks ahead anyway) is
+    # also given the plate-driven bridge of fusion_inputs as kin where the wrench is complete:
+    # predicting across 1-2 s from acc alone let Masuya's vertical drift by 2 mm RMS (validate).
+    kin = inputs.kin_raw
+    if smooth:
+        kin = np.where((inputs.kin_missing & inputs.usable)[:, None], inputs.kin, kin)
     if options.method == "kalman":
         result = classical_kalman(
-            inputs.kin_raw,
+            kin,
             inputs.acc,
             inputs.cp,
             inputs.fs,
@@ -420,7 +425,7 @@ def fuse(inputs: FusionInputs, options: Options) -> Fused:
         )
     else:
         result = masuya_kalman(
-            inputs.kin_raw,
+            kin,
             inputs.acc,
             inputs.force,
             inputs.moment,
