@@ -99,7 +99,7 @@ def test_quiet_prints_nothing_and_the_log_keeps_the_warnings(tmp_path):
     assert quiet.returncode == 0 and quiet.stderr == ""
     (record,) = [json.loads(line) for line in log.read_text().splitlines()]
     assert record["status"] == "done"
-    assert any("kinematic CoM is NaN" in warning for warning in record["warnings"])
+    assert any("reconstructed on" in warning for warning in record["warnings"])
     assert record["notes"]
     normal = _run(SAMPLE, "-o", tmp_path / "n.csv")
     assert "comfusion: warning:" in normal.stderr and "note:" not in normal.stderr

@@ -405,6 +405,8 @@ def segment_stand_ins(
     built = np.isfinite(out).all(axis=2)  # (n, S)
     frame_ok = np.isfinite(origins).all(axis=2) & np.isfinite(axes).all(axis=(2, 3))
     stand_in = np.zeros_like(built)
+    if built.all():
+        return out, stand_in
     anchors = anchors or {}
     for s, name in enumerate(names):
         todo = ~built[:, s]
