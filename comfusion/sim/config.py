@@ -17,7 +17,7 @@ from typing import Any, NoReturn
 
 from ..errors import ComfusionError
 
-__all__ = ["SCENARIOS", "SimulationConfig"]
+__all__ = ["GAP_KINDS", "GAP_SCENARIOS", "SCENARIOS", "SimulationConfig", "scenario_config"]
 
 SCENARIOS = ("treadmill-walk", "treadmill-run", "overground-walk", "standing")
 GAP_KINDS = ("random", "realistic")
