@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._shared.arrays import dilate, interpolate_nan, missing_rows, second_difference
+from ._shared.arrays import dilate, interpolate_nan, missing_rows, runs, second_difference
 from ._shared.constants import GRAVITY
 from ._shared.filtering import lowpass
 from .errors import ComfusionError, DataWarning
@@ -63,6 +63,7 @@ __all__ = [
     "Fused",
     "FusionInputs",
     "KinCalibration",
+    "bridge_kin_gaps",
     "calibrate_kinematics",
     "contact_and_mass",
     "estimate",
@@ -74,6 +75,7 @@ __all__ = [
     "kept_calibration",
     "kinematic_com",
     "plate_cues",
+    "reconstruction_counts",
     "static_mass",
 ]
 
@@ -130,6 +132,8 @@ class Estimate:
     kin_correction: KinOffset | None = None  # what kin_cal applies (None: nothing to apply)
     kin_learnt: KinOffset | None = None  # the offset this trial's own plates gave
     calibration_subject: dict | None = None  # who and which model the calibration is of
+    reconstructed: np.ndarray | None = None  # (n,) bool, frames holding markers not measured
+    reconstruction: dict | None = None  # counts: see reconstruction_counts
 
     @property
     def n_frames(self) -> int:
@@ -462,21 +466,72 @@ def fusion_inputs(
     moment: np.ndarray,
     up: VerticalAxis,
     fs: float,
+    kin_stand_in: np.ndarray | None = None,
 ) -> FusionInputs:
     """Build :class:`FusionInputs` from the pipeline's signals: ``kin``, ``cp`` (n, 3) m, ``acc``
     (n, 3) m/s², ``complete`` and ``contact`` (n,) bool, ``force`` N and ``moment`` N·m about
-    the lab origin (n, 3). Raises ComfusionError when kin is missing on every frame."""
+    the lab origin (n, 3). ``kin_stand_in`` (n,) bool: frames where kin holds a segment standing
+    in for one its markers cannot build; on wrench-complete frames they are treated as missing.
+
+    A kinematic gap does not end a wrench-complete window: inside it kin is bridged by the
+    double integral of acc, anchored on kin at both ends (:func:`bridge_kin_gaps`), and cp is
+    the central axis at that height, so the fused CoM there is the plates' (a Kalman filter is
+    given the gap as missing measurements and predicts). A gap at a trial's end or where the
+    wrench is incomplete stays unusable. Raises ComfusionError when kin is missing on every
+    frame."""
+    model = np.array(kin, dtype=float)
+    kin = model.copy()
+    if kin_stand_in is not None:
+        kin[np.asarray(kin_stand_in, bool) & complete] = np.nan
+    bridged, bridge = bridge_kin_gaps(kin, acc, complete, fs)
+    kin = np.where(bridge[:, None], kin, model)  # a stand-in the plates cannot bridge stays
     kin_missing = missing_rows(kin)
     if kin_missing.all():
         raise ComfusionError("no frame has a usable value (the markers the CoM needs are missing)")
-    kin_filled = interpolate_nan(kin)
-    usable = complete & ~kin_missing  # the wrench is the body's and kin anchors the fusion
+    kin_filled = np.where(bridge[:, None], bridged, interpolate_nan(kin))
+    usable = complete & (~kin_missing | bridge)  # the wrench is the body's; kin anchors it
+    if bridge.any():
+        with np.errstate(invalid="ignore"):
+            axis = central_axis_at_height(kin_filled, force, moment, up.unit)
+        cp = np.array(cp, dtype=float)
+        # the caller's cp where it has one (a stand-in's height is mm from the bridge's, and the
+        # caller's cp may be stance-weighted); the axis at the bridge's height where kin was lost
+        fresh = bridge & ~np.isfinite(cp).all(axis=1)
+        cp[fresh] = np.where(contact[fresh, None], axis[fresh], kin_filled[fresh])
     acc_in = np.where(usable[:, None], acc, second_difference(kin_filled, fs))
     cp_in = np.where(usable[:, None] & np.isfinite(cp), cp, kin_filled)
     acc_in = np.where(np.isfinite(acc_in), acc_in, 0.0)
     return FusionInputs(
         kin_filled, kin, kin_missing, acc_in, cp_in, usable, contact, force, moment, up, fs
     )
+
+
+def bridge_kin_gaps(
+    kin: np.ndarray, acc: np.ndarray, complete: np.ndarray, fs: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """kin (n, 3) m across its interior gaps where the wrench is complete throughout: the double
+    integral of ``acc`` (n, 3) m/s² (trapezoidal, ``fs`` Hz) from the last frame before the gap,
+    plus the straight line that makes it meet kin on the first frame after it. Returns the
+    bridged copy and the mask (n,) of the bridged frames."""
+    out = np.array(kin, dtype=float)
+    bridge = np.zeros(len(out), dtype=bool)
+    dt = 1.0 / fs
+    for a, b in runs(missing_rows(out)):
+        if a == 0 or b == len(out) or not complete[a - 1 : b + 1].all():
+            continue
+        segment = acc[a - 1 : b + 1]
+        if not np.isfinite(segment).all():
+            continue
+        velocity = np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (segment[1:] + segment[:-1]), 0)])
+        position = np.concatenate(
+            [[np.zeros(3)], np.cumsum(0.5 * (velocity[1:] + velocity[:-1]), 0)]
+        )
+        position *= dt * dt
+        ramp = np.linspace(0.0, 1.0, b - a + 2)[:, None]
+        line = out[a - 1] + ramp * (out[b] - out[a - 1] - position[-1])
+        out[a:b] = (position + line)[1:-1]
+        bridge[a:b] = True
+    return out, bridge
 
 
 @dataclass(frozen=True)
@@ -496,10 +551,15 @@ def fuse(inputs: FusionInputs, options: Options) -> Fused:
     from .fusion import classical_kalman, masuya_kalman
 
     smooth = options.mode == "zero-phase"
-    # the Kalman filters bridge kin's gaps themselves
+    # The Kalman filters bridge kin's gaps themselves; smoothing (which looks ahead anyway) is
+    # also given the plate-driven bridge of fusion_inputs as kin where the wrench is complete:
+    # predicting across 1-2 s from acc alone let Masuya's vertical drift by 2 mm RMS (validate).
+    kin = inputs.kin_raw
+    if smooth:
+        kin = np.where((inputs.kin_missing & inputs.usable)[:, None], inputs.kin, kin)
     if options.method == "kalman":
         result = classical_kalman(
-            inputs.kin_raw,
+            kin,
             inputs.acc,
             inputs.cp,
             inputs.fs,
@@ -509,7 +569,7 @@ def fuse(inputs: FusionInputs, options: Options) -> Fused:
         )
     else:
         result = masuya_kalman(
-            inputs.kin_raw,
+            kin,
             inputs.acc,
             inputs.force,
             inputs.moment,
@@ -581,10 +641,10 @@ def handover_weight(usable: np.ndarray, fs: float, causal: bool) -> np.ndarray:
 
 def hand_over(fused: np.ndarray, inputs: FusionInputs, causal: bool) -> np.ndarray:
     """The output CoM (n, 3) m: ``fused`` where the wrench is usable, kin where not, blended by
-    :func:`handover_weight`; NaN exactly where kin is missing."""
+    :func:`handover_weight`; NaN exactly where kin is missing and the wrench is not usable."""
     weight = handover_weight(inputs.usable, inputs.fs, causal)[:, None]
     com = inputs.kin + weight * (fused - inputs.kin)
-    com[inputs.kin_missing] = np.nan
+    com[inputs.kin_missing & ~inputs.usable] = np.nan
     return com
 
 
@@ -676,6 +736,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
             signals.moment,
             signals.up,
             fs,
+            kin_stand_in=body.stand_in,
         )
         fused = fuse(inputs, options)
         notes += list(fused.notes)
@@ -685,7 +746,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
             return _kinematic_only(trial, options, body, notes, up, departure)
         crossovers = fused.crossovers_hz
         if fused.components is not None and options.components:
-            missing = inputs.kin_missing[:, None]
+            missing = (inputs.kin_missing & ~inputs.usable)[:, None]
             components = {k: np.where(missing, np.nan, v) for k, v in fused.components.items()}
         if not inputs.usable.any():
             notes.append("the wrench is never complete: the estimate is the kinematic CoM")
@@ -787,6 +848,9 @@ def _estimate(
         fields["segment_mass_kg"] = (
             None if mass is None else np.asarray(body.segment_mass_fraction) * mass
         )
+    if body.reconstructed is not None:
+        fields["reconstructed"] = body.reconstructed
+        fields["reconstruction"] = reconstruction_counts(body)
     return Estimate(
         path=trial.path,
         frame=trial.frame_numbers,
@@ -802,6 +866,21 @@ def _estimate(
         calibration_subject=calibration.subject,
         **fields,
     )
+
+
+def reconstruction_counts(body) -> dict:
+    """The provenance counts of a :class:`~comfusion.body.KinematicCoM`'s gap handling: markers
+    reconstructed, frames holding a marker not measured, the longest reconstructed stretch
+    (frames), stretches refused, frames where a segment stood in."""
+    done = [r for r in body.reconstructions if not r.refused]
+    return {
+        "markers": len({r.landmark for r in done}),
+        "frames": int(np.count_nonzero(body.reconstructed)),
+        "longest_stretch_frames": max((r.frames for r in done), default=0),
+        "refused_stretches": sum(r.refused for r in body.reconstructions),
+        "stand_in_frames": int(np.count_nonzero(body.stand_in)),
+        "max_residual_mm": round(max((r.max_residual_mm for r in done), default=0.0), 1),
+    }
 
 
 def estimate(source: str | Path | Trial, options: Options | None = None) -> Estimate:

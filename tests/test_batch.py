@@ -22,7 +22,7 @@ from comfusion.app.cli import main
 from comfusion.errors import ComfusionError
 from comfusion.io import read_trial
 from comfusion.pipeline import Options
-from comfusion.results.contract import CSV_COLUMNS
+from comfusion.results.contract import CSV_COLUMNS, RECONSTRUCTED_COLUMN
 
 
 def cli(*args):
@@ -85,9 +85,11 @@ def test_a_bad_trial_never_stops_the_others(session, tmp_path):
     records = [json.loads(line) for line in log.read_text().splitlines()]
     assert len(records) == 4
     keys = {"file", "status", "frames", "mass_kg", "mass_source", "contact_pct", "method"}
-    assert keys | {"seconds", "error"} <= records[0].keys()
+    assert keys | {"seconds", "error", "reconstruction"} <= records[0].keys()
     failed = {Path(r["file"]).name for r in records if r["status"] == "failed"}
     assert failed == {"corrupt.c3d", "truncated.c3d"}
+    done = next(r for r in records if r["status"] == "done")
+    assert {"markers", "frames", "longest_stretch_frames"} <= done["reconstruction"].keys()
 
 
 def test_csv_contract_and_rerun_skip(tmp_path):
@@ -99,6 +101,8 @@ def test_csv_contract_and_rerun_skip(tmp_path):
     table = pd.read_csv(output)
     # the contract's header, then the columns that may follow it
     assert list(table.columns)[: len(CSV_COLUMNS)] == CSV_COLUMNS
+    assert RECONSTRUCTED_COLUMN in table.columns
+    assert set(table[RECONSTRUCTED_COLUMN]) <= {0, 1}
     frames = read_trial(trial).frame_numbers
     np.testing.assert_array_equal(table["frame"], frames)
     assert set(table["contact"].unique()) <= {0, 1}

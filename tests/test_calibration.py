@@ -209,8 +209,8 @@ def test_the_calibration_is_in_the_outputs_and_their_provenance(walk, tmp_path):
     assert cli("run", path, "-o", output, "--table", "deleva", "-q").exit_code == 0
     header = output.read_text().splitlines()[0].split(",")
     assert header[: len(CSV_COLUMNS)] == CSV_COLUMNS
-    following = header[len(CSV_COLUMNS) : len(CSV_COLUMNS) + 3]
-    assert following == ["kin_cal_x", "kin_cal_y", "kin_cal_z"]
+    following = [c for c in header[len(CSV_COLUMNS) :] if c.startswith("kin_cal")]
+    assert following == ["kin_cal_x", "kin_cal_y", "kin_cal_z"]  # after the contract's header
     record = json.loads((tmp_path / "walk.com.csv.json").read_text())
     assert list(record) == list(PROVENANCE_KEYS)
     correction = record["kin_correction"]

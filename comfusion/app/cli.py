@@ -277,15 +277,16 @@ def simulate(output, **settings) -> None:
 
 def _validate_params() -> list[click.Option]:
     """The scenarios come from the validation harness (imported only when ``validate`` is
-    used): the simulator's and the cases built on them."""
+    used): the simulator's, the cases built on them and the ``+gaps`` ones."""
     from ..study.validate import SCENARIOS
 
     return [
         click.Option(
             ["--scenario", "scenarios"],
             multiple=True,
-            type=click.Choice(list(SCENARIOS)),
-            help="Scenario to simulate (repeat; default: all).",
+            type=click.Choice(SCENARIOS),
+            help="Scenario to simulate (repeat; default: all without +gaps; '+gaps': realistic "
+            "marker gaps, 0.2-2 s on head, hand, trunk, thigh and foot markers).",
         )
     ]
 
@@ -315,7 +316,7 @@ def validate(scenarios, seeds, duration, methods, jobs, json_path, keep) -> None
     from pathlib import Path
 
     from ..study.validate import (
-        SCENARIOS,
+        DEFAULT_SCENARIOS,
         VARIANTS,
         format_validation,
         run_validation,
@@ -331,7 +332,7 @@ def validate(scenarios, seeds, duration, methods, jobs, json_path, keep) -> None
     if keep:
         Path(keep).mkdir(parents=True, exist_ok=True)
     scores = run_validation(
-        scenarios or SCENARIOS,
+        scenarios or DEFAULT_SCENARIOS,
         seeds=seeds,
         duration_s=duration,
         variants=chosen,

@@ -23,6 +23,7 @@ __all__ = [
     "HDF5_VECTORS",
     "OUTPUT_SUFFIXES",
     "PROVENANCE_KEYS",
+    "RECONSTRUCTED_COLUMN",
     "UNITS",
     "VECTORS",
     "output_name",
@@ -42,6 +43,9 @@ CSV_COLUMNS = [
 # Columns after the contract's header: the plate-calibrated kinematic CoM (kin where no
 # correction is applied; comfusion.fusion.calibration).
 CALIBRATED_VECTORS = ("kin_cal",)
+# The first column after the contract header: 1 on frames whose kinematic CoM holds a marker
+# not measured there (interpolated, reconstructed from its cluster, or a segment standing in).
+RECONSTRUCTED_COLUMN = "reconstructed"
 # Units of every dataset and column family.
 UNITS = {
     "frame": "1",
@@ -62,7 +66,8 @@ DECIMALS = {
 # HDF5: one group per trial holding these datasets (vectors N x 3, masks int8).
 HDF5_VECTORS = ("time", *VECTORS)
 HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete")
-# ... and, when computed (not in studies written before them), the CALIBRATED_VECTORS.
+# ... and, when computed (not in studies written before them), the CALIBRATED_VECTORS and
+# RECONSTRUCTED_COLUMN: files without them still read.
 # Group attributes that tell whether a group is current: a rerun with the same settings skips a
 # trial whose group has its fingerprint and its source's mtime (or, if touched, SHA-256).
 HDF5_FRESHNESS = ("fingerprint", "source_sha256", "source_mtime_ns")
@@ -84,6 +89,7 @@ _DECIDED_KEYS = (
     "vertical_axis",
     "segment_mass_kg",
     "kin_correction",
+    "reconstruction",
 )
 _SETTING_KEYS = tuple(
     info.record

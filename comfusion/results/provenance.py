@@ -60,6 +60,7 @@ def provenance(estimate: Estimate, fingerprint: str | None = None) -> dict:
         "kin_correction": None
         if estimate.kin_correction is None
         else estimate.kin_correction.summary(),
+        "reconstruction": estimate.reconstruction,
         "units": {
             "position": UNITS["com"],
             "acceleration": UNITS["acc"],

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..sim import GAP_SCENARIOS
 from ..sim import SCENARIOS as SIMULATED
 from .metrics import (
     BANDS,
@@ -29,6 +30,7 @@ from .metrics import (
 
 __all__ = [
     "CASES",
+    "DEFAULT_SCENARIOS",
     "SCENARIOS",
     "VARIANTS",
     "Case",
@@ -65,8 +67,11 @@ CASES = {
     "walkway-calibrated": Case(
         "overground-walk", simulated={"n_plates": 2}, calibrate_on="treadmill-walk"
     ),
+    # realistic marker gaps (0.2-2 s on head, hand, trunk, thigh and foot markers)
+    **{name: Case(name.partition("+")[0], {"gap_kind": "realistic"}) for name in GAP_SCENARIOS},
 }
 SCENARIOS = tuple(CASES)
+DEFAULT_SCENARIOS = tuple(name for name in CASES if name not in GAP_SCENARIOS)
 
 VARIANTS = {
     "kinematic": {"method": "kinematic"},
@@ -167,7 +172,7 @@ def _kept_calibration(case: Case, seed: int, duration_s: float, workdir: str) ->
 
 
 def run_validation(
-    scenarios=SCENARIOS,
+    scenarios=DEFAULT_SCENARIOS,
     seeds: int = 3,
     duration_s: float = 20.0,
     variants: dict | None = None,
