@@ -180,6 +180,18 @@ class Options:
         label="C3D point labels",
     )
 
+    velocity: bool = _setting(
+        False,
+        "--velocity",
+        "Also output the CoM velocity from the fusion (vel_x, vel_y, vel_z in m/s).",
+    )
+    balance: bool = _setting(
+        False,
+        "--balance",
+        "Also output the velocity, the extrapolated CoM, the margins of stability and the "
+        "CoM-CoP inclination (needs foot markers; see the README's Output).",
+    )
+
     def __post_init__(self) -> None:
         for spec in dataclasses.fields(self):
             choices = setting_info(spec.name).choices
@@ -203,6 +215,12 @@ class Options:
         if self.max_gap_frames < 0:
             raise ComfusionError("--max-gap must not be negative")
         self.c3d_com_label_pair()
+
+    @property
+    def wants_velocity(self) -> bool:
+        """Whether the estimate carries a velocity (``--velocity``, or ``--balance`` that uses
+        it)."""
+        return self.velocity or self.balance
 
     def c3d_com_label_pair(self) -> tuple[str, str]:
         """The two labels of ``c3d_com_labels`` (fused, kinematic); ComfusionError when the

@@ -116,6 +116,14 @@ class Estimate:
     segment_names: tuple[str, ...] = ()
     segment_com: np.ndarray | None = None  # (n, S, 3) m, with Options(segments=True)
     segment_mass_kg: np.ndarray | None = None  # (S,) kg, from the mass used
+    events: tuple = ()  # GaitEvents (comfusion.events): the file's, else detected
+    velocity: np.ndarray | None = None  # (n, 3) m/s, from the fusion (--velocity, --balance)
+    velocity_source: str | None = None
+    xcom: np.ndarray | None = None  # (n, 3) m, extrapolated CoM (--balance)
+    mos: np.ndarray | None = None  # (n, 2) m, margins of stability AP, ML
+    inclination: np.ndarray | None = None  # (n, 2) rad, CoM-CoP inclination AP, ML
+    leg_length_m: float | None = None  # the l of omega0 = sqrt(g / l)
+    leg_length_source: str | None = None
 
     @property
     def n_frames(self) -> int:
@@ -346,6 +354,7 @@ class Fused:
     components: dict[str, np.ndarray] | None  # kin_part, acc_part, cp_part (complementary)
     crossovers_hz: np.ndarray | None  # (3, 2) f1, f2 per lab axis
     notes: tuple[str, ...] = ()
+    velocity: np.ndarray | None = None  # (n, 3) m/s when asked for (NaN where not estimated)
 
 
 def fuse(inputs: FusionInputs, options: Options) -> Fused:
@@ -355,6 +364,7 @@ def fuse(inputs: FusionInputs, options: Options) -> Fused:
     from .fusion import classical_kalman, masuya_kalman
 
     smooth = options.mode == "zero-phase"
+    velocity = options.wants_velocity
     # the Kalman filters bridge kin's gaps themselves
     if options.method == "kalman":
         result = classical_kalman(
@@ -377,7 +387,7 @@ def fuse(inputs: FusionInputs, options: Options) -> Fused:
             inputs.usable,
             smooth=smooth,
         )
-    return Fused(result.com, None, None)
+    return Fused(result.com, None, None, velocity=result.velocity if velocity else None)
 
 
 def _fuse_complementary(inputs: FusionInputs, options: Options) -> Fused:
@@ -398,16 +408,19 @@ def _fuse_complementary(inputs: FusionInputs, options: Options) -> Fused:
             f2=options.f2_hz,
             bias=options.vertical_bias,
             contact=inputs.contact,
+            velocity=options.wants_velocity,
         )
         parts = {"kin_part": auto.kin_part, "acc_part": auto.acc_part, "cp_part": auto.cp_part}
         crossovers = _lab_axes_crossovers(auto, inputs.up.unit)
-        return Fused(auto.com, parts, crossovers, tuple(auto.notes))
+        return Fused(auto.com, parts, crossovers, tuple(auto.notes), auto.velocity)
     from .fusion import fuse_causal, fuse_zero_phase
 
     apply = fuse_causal if options.mode == "causal" else fuse_zero_phase
-    result = apply(kin, acc, cp, fs, f1=options.f1_hz, f2=options.f2_hz)
+    f1, f2, velocity = options.f1_hz, options.f2_hz, options.wants_velocity
+    result = apply(kin, acc, cp, fs, f1=f1, f2=f2, velocity=velocity)
     parts = {"kin_part": result.kin_part, "acc_part": result.acc_part, "cp_part": result.cp_part}
-    return Fused(result.com, parts, np.tile([options.f1_hz, options.f2_hz], (3, 1)))
+    crossovers = np.tile([f1, f2], (3, 1))
+    return Fused(result.com, parts, crossovers, velocity=result.velocity)
 
 
 def _lab_axes_crossovers(auto, up: np.ndarray) -> np.ndarray:
@@ -436,6 +449,30 @@ def handover_weight(usable: np.ndarray, fs: float, causal: bool) -> np.ndarray:
         distance = np.minimum(distance, next_bad - index)
     ramp = np.clip(distance / (HANDOVER_S * fs), 0.0, 1.0)
     return np.where(usable, 0.5 - 0.5 * np.cos(np.pi * ramp), 0.0)
+
+
+def kinematic_velocity(kin: np.ndarray, fs: float) -> np.ndarray:
+    """The velocity (n, 3) m/s of the kinematic CoM (m, ``fs`` Hz): the central difference of
+    kin low-passed in the gait band (6 Hz); NaN where kin is missing."""
+    missing = missing_rows(kin)
+    smooth = lowpass(interpolate_nan(kin), fs)
+    velocity = np.gradient(smooth, axis=0) * fs if len(kin) > 1 else np.full_like(smooth, np.nan)
+    velocity[missing] = np.nan
+    return velocity
+
+
+def hand_over_velocity(fused: Fused, inputs: FusionInputs, causal: bool) -> np.ndarray:
+    """The velocity (n, 3) m/s of :func:`hand_over`'s CoM: the fusion's where the wrench is
+    usable, kin's (:func:`kinematic_velocity`) where not, blended as the positions are (with the
+    blend's own rate times the fused - kin difference); NaN where kin is missing."""
+    weight = handover_weight(inputs.usable, inputs.fs, causal)
+    rate = np.gradient(weight) * inputs.fs if len(weight) > 1 else np.zeros_like(weight)
+    kin_velocity = kinematic_velocity(inputs.kin, inputs.fs)
+    fused_velocity = np.where(weight[:, None] > 0, fused.velocity, 0.0)
+    velocity = kin_velocity + weight[:, None] * (fused_velocity - kin_velocity)
+    velocity += rate[:, None] * np.where(weight[:, None] > 0, fused.com - inputs.kin, 0.0)
+    velocity[inputs.kin_missing] = np.nan
+    return velocity
 
 
 def hand_over(fused: np.ndarray, inputs: FusionInputs, causal: bool) -> np.ndarray:
@@ -495,7 +532,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         if offset_note:
             notes.append(offset_note)
     acc, cp = plate_cues(signals, kin, state.contact, state.mass_kg)
-    components = crossovers = None
+    components = crossovers = velocity = None
     if options.method == "kinematic":
         com = kin.copy()
     else:
@@ -513,6 +550,8 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         fused = fuse(inputs, options)
         notes += list(fused.notes)
         com = hand_over(fused.com, inputs, options.mode == "causal")
+        if fused.velocity is not None:
+            velocity = hand_over_velocity(fused, inputs, options.mode == "causal")
         departure = fused_departure(com, kin, fs)
         if departure is not None:
             return _kinematic_only(trial, options, body, notes, up, departure)
@@ -547,6 +586,7 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
         components=components,
         notes=tuple(notes),
         crossovers_hz=crossovers,
+        velocity=velocity,
     )
 
 
@@ -603,7 +643,15 @@ def _kinematic_only(
 
 
 def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
-    """An Estimate with the fields every branch shares filled in."""
+    """An Estimate with the fields every branch shares filled in: segments, events, and the
+    velocity and balance measures when asked for."""
+    notes = list(fields.pop("notes", ()))
+    fields["events"] = _events(trial, notes)
+    if options.wants_velocity:
+        fields.update(_velocity_fields(trial, options, fields))
+    if options.balance:
+        fields.update(_balance_fields(trial, body, fields, notes))
+    fields["notes"] = tuple(notes)
     if options.segments:
         mass = fields.get("mass_kg")
         fields["segment_names"] = tuple(body.segment_names)
@@ -622,6 +670,61 @@ def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
         analog_rate_hz=trial.analog_rate_hz,
         **fields,
     )
+
+
+def _events(trial: Trial, notes: list[str]) -> tuple:
+    """The trial's gait events (``comfusion.events.trial_events``); none, with a note, when
+    they cannot be found."""
+    from .events import trial_events
+
+    try:
+        return trial_events(trial)
+    except (ComfusionError, ValueError) as error:
+        notes.append(f"no gait events: {error}")
+        return ()
+
+
+def _velocity_fields(trial: Trial, options: Options, fields: dict) -> dict:
+    """``velocity`` (n, 3) m/s and its source: the fusion's (handed over to kin's where the CoM
+    is kin's), or kin's own when the estimate is kinematic."""
+    kin_rule = "kin's 6 Hz low-passed central difference"
+    fused = fields.get("velocity")
+    if fused is None:
+        velocity = kinematic_velocity(fields["com"], trial.point_rate_hz)
+        return {"velocity": velocity, "velocity_source": f"kinematic: {kin_rule}"}
+    how = "derivative filters" if options.method == "complementary" else "filter state"
+    source = f"{options.method} {how}; {kin_rule} where the CoM is kin's"
+    return {"velocity": fused, "velocity_source": source}
+
+
+def _balance_fields(trial: Trial, body, fields: dict, notes: list[str]) -> dict:
+    """XCoM, margins of stability, inclination and the pendulum length
+    (``comfusion.events.derived_measures``); NaN arrays with a warning when the trial lacks
+    what they need (foot markers, a direction of progression, a pendulum length)."""
+    from .events.derived import derived_measures
+
+    com, cop = fields["com"], fields.get("cop")
+    up = fields["vertical_axis"].unit
+    try:
+        derived = derived_measures(
+            trial, fields["events"], com, fields["velocity"], cop, up, body.joint_centres
+        )
+    except (ComfusionError, ValueError) as error:
+        cause = error.cause if isinstance(error, ComfusionError) else str(error)
+        _warn(trial, f"no balance measures: {cause}", notes)
+        n = len(com)
+        return {
+            "xcom": np.full((n, 3), np.nan),
+            "mos": np.full((n, 2), np.nan),
+            "inclination": np.full((n, 2), np.nan),
+        }
+    return {
+        "xcom": derived.xcom,
+        "mos": derived.mos,
+        "inclination": derived.inclination,
+        "leg_length_m": derived.length_m,
+        "leg_length_source": derived.length_source,
+    }
 
 
 def estimate(source: str | Path | Trial, options: Options | None = None) -> Estimate:

@@ -56,7 +56,7 @@ from .crossovers import (
 )
 from .spectra import ErrorSpectra, _as_mask, _as_signal, _fusion_frame, estimate_error_spectra
 
-__all__ = ["AutoFusionResult", "fuse_auto", "fuse_with_weights"]
+__all__ = ["AutoFusionResult", "fuse_auto", "fuse_with_weights", "velocity_with_weights"]
 
 Strategy = Literal["auto", "paper", "prior", "fixed", "optimal"]
 
@@ -65,6 +65,9 @@ Strategy = Literal["auto", "paper", "prior", "fixed", "optimal"]
 _PAPER_MIN_S = 3.0
 _PRIOR_F1_HZ = 1.0
 _PRIOR_F2_HZ = 0.4
+# The velocity's end slopes are the acceleration integral's over this span (s): short against
+# the gait cycle, long against the sample noise of the integral (none: it is smooth).
+_VELOCITY_END_S = 0.05
 
 
 # ----------------------------------------------------------------------------------------------
@@ -83,12 +86,16 @@ def _double_integral(acc: np.ndarray, fs: float) -> np.ndarray:
     return out
 
 
-def _polyfit_rows(t: np.ndarray, y: np.ndarray, degree: int) -> np.ndarray:
-    """Least-squares polynomial of (n, k) ``y`` over ``t``, evaluated at ``t`` (n, k)."""
+def _polyfit_rows(t: np.ndarray, y: np.ndarray, degree: int, slope: bool = False) -> np.ndarray:
+    """Least-squares polynomial of (n, k) ``y`` over ``t``, evaluated at ``t`` (n, k); with
+    ``slope``, its derivative along ``t`` instead."""
     degree = min(degree, len(t) - 1)
     vander = np.vander(t, degree + 1, increasing=True)
     coef = np.linalg.lstsq(vander, y, rcond=None)[0]
-    return vander @ coef
+    if not slope:
+        return vander @ coef
+    powers = np.arange(1, degree + 1)
+    return (vander[:, :degree] * powers) @ coef[1:]
 
 
 def _mirror_filter(x: np.ndarray, gains) -> np.ndarray:
@@ -103,9 +110,26 @@ def _mirror_filter(x: np.ndarray, gains) -> np.ndarray:
     return dsp.idct1(coefs * gains(np.arange(n)), axis=0)
 
 
+def _mirror_derivative(coefs: np.ndarray, fs: float) -> np.ndarray:
+    """The time derivative (n, k), per s, of the mirror-periodic series whose DCT-I coefficients
+    are (n, k) ``coefs`` (the spectral derivative: coefficient j at angular frequency
+    pi j fs / (n - 1), a sine series; zero at both ends, as the mirror extension is even)."""
+    n = coefs.shape[0]
+    j = np.arange(n, dtype=float)[:, None]
+    weighted = coefs * j
+    weighted[[0, -1]] = 0.0
+    sines = -np.fft.fft(weighted, n=2 * (n - 1), axis=0).imag[:n]  # sum_j a_j sin(pi j k/(n-1))
+    return -(math.pi * fs / (n - 1) ** 2) * sines
+
+
 def _end_slopes(x: np.ndarray, fs: float, end_s: float) -> np.ndarray:
     """The cubic (n, k) with zero mean whose slopes at both ends are those of lines fitted to
     (n, k) ``x`` over its first and last ``end_s`` s (at most a third of the run)."""
+    return _end_cubic(x, fs, end_s)[0]
+
+
+def _end_cubic(x: np.ndarray, fs: float, end_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_end_slopes`' cubic (n, k) and its time derivative (n, k), per s."""
     n = x.shape[0]
     m = max(3, min(round(end_s * fs), n // 3))
     local = (np.arange(m) - (m - 1) / 2.0) / fs
@@ -117,7 +141,9 @@ def _end_slopes(x: np.ndarray, fs: float, end_s: float) -> np.ndarray:
     h0 = u - 2.0 * u**2 / duration + u**3 / duration**2
     h1 = -(u**2) / duration + u**3 / duration**2
     cubic = h0[:, None] * slopes[0] + h1[:, None] * slopes[1]
-    return cubic - cubic.mean(axis=0)
+    d0 = 1.0 - 4.0 * u / duration + 3.0 * u**2 / duration**2
+    d1 = -2.0 * u / duration + 3.0 * u**2 / duration**2
+    return cubic - cubic.mean(axis=0), d0[:, None] * slopes[0] + d1[:, None] * slopes[1]
 
 
 def _settle_ends(x: np.ndarray, fs: float, level_s: np.ndarray | float) -> np.ndarray:
@@ -175,13 +201,7 @@ def fuse_with_weights(
     if n < 4:
         zero = np.zeros_like(kin)
         return kin.copy(), zero, zero.copy()
-    t = (np.arange(n) - (n - 1) / 2.0) / fs
-    p_raw = _double_integral(acc, fs)
-    p_acc = p_raw + _polyfit_rows(t, kin - p_raw, 2)
-    p_acc = p_acc - _end_slopes(p_acc - kin, fs, end_s)
-    if level_s is not None:
-        cp = kin + _settle_ends(cp - kin, fs, level_s)
-    trend = _polyfit_rows(t, kin, 2)
+    t, cp, p_acc, trend = _weighted_inputs(kin, acc, cp, fs, end_s, level_s)
     scale = fs / (2.0 * (n - 1))
     cache: dict[str, tuple[np.ndarray, ...]] = {}
 
@@ -202,7 +222,48 @@ def fuse_with_weights(
     return kin_part, acc_part, cp_part
 
 
-# ----------------------------------------------------------------------------------------------
+def _weighted_inputs(kin, acc, cp, fs: float, end_s: float, level_s):
+    """What :func:`fuse_with_weights` weights: the centred time (n,) s, cp settled at the ends,
+    the acceleration's double integral matched to kin (its end slopes taken out) and kin's
+    quadratic trend, each (n, k) m."""
+    n = kin.shape[0]
+    t = (np.arange(n) - (n - 1) / 2.0) / fs
+    p_raw = _double_integral(acc, fs)
+    p_acc = p_raw + _polyfit_rows(t, kin - p_raw, 2)
+    p_acc = p_acc - _end_slopes(p_acc - kin, fs, end_s)
+    if level_s is not None:
+        cp = kin + _settle_ends(cp - kin, fs, level_s)
+    return t, cp, p_acc, _polyfit_rows(t, kin, 2)
+
+
+def velocity_with_weights(
+    kin: np.ndarray,
+    acc: np.ndarray,
+    cp: np.ndarray,
+    fs: float,
+    weights,
+    end_s: float = 1.0,
+    level_s: np.ndarray | float | None = None,
+) -> np.ndarray:
+    """The CoM velocity (n, k) m/s of :func:`fuse_with_weights` (same arguments): each weighted
+    input differentiated in the frequency domain of the same mirror extension (``s W``
+    applied: the acceleration enters as its integral), plus the trend's slope. The same ends
+    handling as the position, and one more step: the series' derivative is zero at the mirror
+    edges, so a cubic with the end slopes of the acceleration's integral (over
+    ``_VELOCITY_END_S``) is taken out of all three inputs first and its slope added back (the
+    weights sum to one: the true CoM still passes exactly)."""
+    n = kin.shape[0]
+    if n < 4:
+        return np.full_like(kin, np.nan)
+    t, cp, p_acc, trend = _weighted_inputs(kin, acc, cp, fs, end_s, level_s)
+    edges, edge_slope = _end_cubic(p_acc - trend, fs, _VELOCITY_END_S)
+    trend = trend + edges
+    w_kin, w_cp, w_acc = weights(np.arange(n) * fs / (2.0 * (n - 1)))
+    coefs = w_kin * dsp.dct1(kin - trend, axis=0) + w_cp * dsp.dct1(cp - trend, axis=0)
+    coefs = coefs + w_acc * dsp.dct1(p_acc - trend, axis=0)
+    return _mirror_derivative(coefs, fs) + _polyfit_rows(t, kin, 2, slope=True) + edge_slope
+
+
 # ----------------------------------------------------------------------------------------------
 # the auto fusion
 # ----------------------------------------------------------------------------------------------
@@ -233,6 +294,7 @@ class AutoFusionResult:
     weights: FusionWeights | None = None
     bias: VerticalBias | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    velocity: np.ndarray | None = None  # (n, 3) m/s with velocity=True; NaN outside usable
 
 
 def fuse_auto(
@@ -249,6 +311,7 @@ def fuse_auto(
     f2: float = 0.4,
     bias: bool = False,
     contact: np.ndarray | None = None,
+    velocity: bool = False,
 ) -> AutoFusionResult:
     """Complementary fusion with crossovers (or weights) chosen from the trial's error spectra.
 
@@ -268,6 +331,10 @@ def fuse_auto(
     ``bias``: estimate the result's constant vertical error (:func:`estimate_vertical_bias`,
     restricted to ``contact`` (n,) frames when given) and remove it where it is significant
     and plausible.
+
+    ``velocity``: also the CoM velocity (n, 3) m/s from the same filters differentiated (the
+    derivative filters of :func:`.complementary.fuse_zero_phase` and ``fuse_causal``, or
+    :func:`velocity_with_weights` per run); NaN outside ``usable``, where the CoM is kin's.
     """
     kin, acc, cp = (_as_signal(x, name) for x, name in ((kin, "kin"), (acc, "acc"), (cp, "cp")))
     _check_choices(strategy, mode)
@@ -286,9 +353,10 @@ def fuse_auto(
     kin_f, acc_f, cp_f = kin @ frame.T, acc @ frame.T, cp @ frame.T
     crossovers, weights, expected, weigh = _weighting(chosen, spectra, fs, f1, f2)
     if chosen in ("fixed", "prior") or mode == "causal":
-        parts = _fuse_whole(kin_f, acc_f, cp_f, fs, crossovers, usable, mode)
+        parts = _fuse_whole(kin_f, acc_f, cp_f, fs, crossovers, usable, mode, velocity)
     else:
-        parts = _fuse_runs(kin_f, acc_f, cp_f, fs, crossovers, usable, weigh)
+        parts = _fuse_runs(kin_f, acc_f, cp_f, fs, crossovers, usable, weigh, velocity)
+    rate = parts.pop() @ frame if velocity else None
     crossovers = np.array(crossovers, dtype=float)
     crossovers[2, 1] = np.nan
     if spectra is not None:
@@ -317,6 +385,7 @@ def fuse_auto(
         weights=weights,
         bias=estimate,
         notes=tuple(notes),
+        velocity=rate,
     )
 
 
@@ -403,23 +472,29 @@ def _fuse_whole(
     crossovers: np.ndarray,
     usable: np.ndarray,
     mode: str,
+    velocity: bool = False,
 ) -> list[np.ndarray]:
     """The paper's own filters over the whole (n, 3) fusion-frame signals, as the pipeline runs
     them, per axis at its crossovers; frames outside ``usable`` get kin. Returns the kin, acc
-    and cp parts (n, 3), m."""
+    and cp parts (n, 3), m, and with ``velocity`` the velocity (n, 3) m/s (NaN outside)."""
     fuse = fuse_zero_phase if mode == "zero-phase" else fuse_causal
-    parts = [np.empty_like(kin_f) for _ in range(3)]
+    parts = [np.empty_like(kin_f) for _ in range(4)]
     for axis in range(3):
-        result = fuse(kin_f[:, axis], acc_f[:, axis], cp_f[:, axis], fs, *crossovers[axis])
+        result = fuse(
+            kin_f[:, axis], acc_f[:, axis], cp_f[:, axis], fs, *crossovers[axis], velocity=velocity
+        )
         parts[0][:, axis] = result.kin_part
         parts[1][:, axis] = result.acc_part
         parts[2][:, axis] = result.cp_part
+        if velocity:
+            parts[3][:, axis] = result.velocity
     outside = ~usable[:, None]
-    return [
+    out = [
         np.where(outside, kin_f, parts[0]),
         np.where(outside, 0.0, parts[1]),
         np.where(outside, 0.0, parts[2]),
     ]
+    return out + [np.where(outside, np.nan, parts[3])] if velocity else out
 
 
 def _fuse_runs(
@@ -430,17 +505,24 @@ def _fuse_runs(
     crossovers: np.ndarray,
     usable: np.ndarray,
     weigh,
+    velocity: bool = False,
 ) -> list[np.ndarray]:
     """Zero-phase weights ``weigh`` applied per usable run, mirror-extended
     (:func:`fuse_with_weights`), cp settled at the ends over the time constant of its
-    crossover; frames outside ``usable`` get kin. Returns the kin, acc and cp parts (n, 3), m."""
+    crossover; frames outside ``usable`` get kin. Returns the kin, acc and cp parts (n, 3), m,
+    and with ``velocity`` the velocity (n, 3) m/s (:func:`velocity_with_weights`, NaN
+    outside)."""
     with np.errstate(divide="ignore"):
         level_s = 1.0 / (2.0 * math.pi * np.asarray(crossovers, dtype=float)[:, 1])
     level_s[2] = np.nan
     parts = [kin_f.copy(), np.zeros_like(kin_f), np.zeros_like(kin_f)]
+    rate = np.full_like(kin_f, np.nan)
     for start, stop in runs(usable):
         run = slice(start, stop)
-        fused = fuse_with_weights(kin_f[run], acc_f[run], cp_f[run], fs, weigh, level_s=level_s)
+        signals = (kin_f[run], acc_f[run], cp_f[run], fs, weigh)
+        fused = fuse_with_weights(*signals, level_s=level_s)
         for part, value in zip(parts, fused, strict=True):
             part[run] = value
-    return parts
+        if velocity:
+            rate[run] = velocity_with_weights(*signals, level_s=level_s)
+    return parts + [rate] if velocity else parts

@@ -27,6 +27,7 @@ that filter.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -64,6 +65,7 @@ class FusionResult:
     kin_part: np.ndarray
     acc_part: np.ndarray
     cp_part: np.ndarray
+    velocity: np.ndarray | None = None  # m/s, the derivative filters' output (when asked for)
 
 
 @dataclass(frozen=True)
@@ -281,15 +283,23 @@ class _Section:
     def apply(self, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return dsp.lfilter(self.b, self.a, x, axis=0, zi=zi)
 
-    def apply_zero_phase(self, x: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    def apply_zero_phase(
+        self,
+        x: np.ndarray,
+        start: np.ndarray,
+        end: np.ndarray,
+        backward: _Section | None = None,
+    ) -> np.ndarray:
         """Forward-backward filter (n, k) ``x`` whose history before x[0] and future after
         x[-1] are the polynomials ``start`` and ``end`` (3, k), in index counted forward from
-        x[0] and from x[-1] respectively (|H|² response, no phase)."""
+        x[0] and from x[-1] respectively (|H|² response, no phase). With ``backward``, that
+        section makes the backward pass: H(z) B(1/z) (the velocity filters)."""
+        backward = backward or self
         forward = self.apply(x, self.steady_state(start))[0]
         # the backward pass sees the forward output's steady response to the future polynomial,
         # written in reversed time (n -> -n)
         future = self.steady_output(end) * np.array([1.0, -1.0, 1.0])[:, None]
-        return self.apply(forward[::-1], self.steady_state(future))[0][::-1]
+        return backward.apply(forward[::-1], backward.steady_state(future))[0][::-1]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -387,7 +397,11 @@ class ComplementaryFilter:
 
 
 def _result(
-    kin_part: np.ndarray, acc_part: np.ndarray, cp_part: np.ndarray, shape: tuple[int, ...]
+    kin_part: np.ndarray,
+    acc_part: np.ndarray,
+    cp_part: np.ndarray,
+    shape: tuple[int, ...],
+    velocity: np.ndarray | None = None,
 ) -> FusionResult:
     com = kin_part + acc_part + cp_part
     return FusionResult(
@@ -395,7 +409,33 @@ def _result(
         kin_part=kin_part.reshape(shape),
         acc_part=acc_part.reshape(shape),
         cp_part=cp_part.reshape(shape),
+        velocity=None if velocity is None else velocity.reshape(shape),
     )
+
+
+def _causal_velocity(
+    kin: np.ndarray,
+    acc: np.ndarray,
+    cp: np.ndarray,
+    design: ComplementaryDesign,
+    initial: InitialCondition,
+) -> np.ndarray:
+    """The causal filter's CoM velocity (n, k) m/s: ``D com = D(1 - D²H2) kin + D H3 (cp - kin)
+    + D H2 acc`` — acc integrated once, each filter started in the steady state of the same
+    polynomial history as the position filters."""
+    _, fields = initial._arrays()
+    history = _history(fields, design.fs_hz)
+    k = kin.shape[1]
+    slow = _Section(*design.dh3("ba"))
+    low = slow.apply(
+        np.concatenate([cp, kin], axis=1),
+        slow.steady_state(np.concatenate([history["cp"], history["kin_slow"]], axis=1)),
+    )[0]
+    fast = _Section(*design.dk("ba"))
+    high = fast.apply(kin, fast.steady_state(history["kin_fast"]))[0]
+    integral = _Section(*design.dh2("ba"))
+    from_acc = integral.apply(acc, integral.steady_state(history["acc"]))[0]
+    return high + low[:, :k] - low[:, k:] + from_acc
 
 
 def fuse_causal(
@@ -406,6 +446,7 @@ def fuse_causal(
     f1: float = 4.0,
     f2: float = 0.4,
     initial: InitialCondition | None = None,
+    velocity: bool = False,
 ) -> FusionResult:
     """Causal (online) complementary fusion of (n,) or (n, k) signals sampled at ``fs`` (Hz).
 
@@ -413,16 +454,23 @@ def fuse_causal(
     ``f2`` (Hz) are the crossovers. The state before the first sample is the steady state of
     ``initial`` or, by default, of the history estimated from the start of the data
     (:func:`estimate_initial_condition`; needs 0.5 s of samples). This is
-    :class:`ComplementaryFilter` run over the whole signal as one chunk.
+    :class:`ComplementaryFilter` run over the whole signal as one chunk. ``velocity``: also
+    the CoM velocity (m/s) from the derivative filters (:func:`_causal_velocity`).
     """
     design = ComplementaryDesign(f1, f2, fs)
-    _check_signals(kin, acc, cp, _min_samples(fs) if initial is None else 1, fs)
+    kin2, acc2, cp2, shape = _check_signals(
+        kin, acc, cp, _min_samples(fs) if initial is None else 1, fs
+    )
     stream = ComplementaryFilter(design)
     if initial is None:
-        stream.initialize(kin, acc, cp)
+        initial = stream.initialize(kin, acc, cp)
     else:
         stream.set_initial_condition(initial)
-    return stream.update(kin, acc, cp)
+    result = stream.update(kin, acc, cp)
+    if not velocity:
+        return result
+    rate = _causal_velocity(kin2, acc2, cp2, design, initial)
+    return dataclasses.replace(result, velocity=rate.reshape(result.com.shape))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -437,6 +485,7 @@ def fuse_zero_phase(
     fs: float,
     f1: float = 4.0,
     f2: float = 0.4,
+    velocity: bool = False,
 ) -> FusionResult:
     """Zero-phase complementary fusion of (n,) or (n, k) signals at ``fs`` (Hz): file mode.
 
@@ -463,9 +512,10 @@ def fuse_zero_phase(
     end_fields = tuple(-f if i in (1, 5) else f for i, f in enumerate(reversed_fit))
     end = _history(end_fields, fs)
 
-    def zero_phase(section: _Section, names: tuple[str, ...], data: tuple[np.ndarray, ...], tau):
-        """Forward-backward ``section`` over ``data`` (stacked on axis 1), extended after
-        the end by 12 ``tau`` of the future polynomial ``end[name]``."""
+    def zero_phase(section: _Section, names, data, tau, backward: _Section | None = None):
+        """Forward-backward ``section`` (backward pass: ``backward``, default the same) over
+        ``data`` (stacked on axis 1), extended after the end by 12 ``tau`` of the future
+        polynomial ``end[name]``."""
         pad = math.ceil(_PAD_TAU * tau * fs)
         steps = np.arange(1.0, pad + 1.0)[:, None]
         x = np.concatenate(
@@ -478,13 +528,25 @@ def fuse_zero_phase(
         future = _history(end_fields, fs, shift_s=pad / fs)
         coef_start = np.concatenate([start[name] for name in names], axis=1)
         coef_end = np.concatenate([future[name] for name in names], axis=1)
-        return section.apply_zero_phase(x, coef_start, coef_end)[:n]
+        return section.apply_zero_phase(x, coef_start, coef_end, backward)[:n]
 
     t1, t2 = design.tau1_s, design.tau2_s
-    low = zero_phase(_Section(*design.h3("ba")), ("cp", "kin_slow"), (cp2, kin2), t2)
-    acc_part = -zero_phase(_Section(*design.dh2("ba")), ("acc",), (acc2,), t1)
-    high = zero_phase(_Section(*design.d2h2("ba")), ("kin_fast",), (kin2,), t1)
-    return _result(kin2 - low[:, k:] - high, acc_part, low[:, :k], (n, *shape))
+    h3, dh2, d2h2 = (_Section(*f("ba")) for f in (design.h3, design.dh2, design.d2h2))
+    low = zero_phase(h3, ("cp", "kin_slow"), (cp2, kin2), t2)
+    acc_part = -zero_phase(dh2, ("acc",), (acc2,), t1)
+    high = zero_phase(d2h2, ("kin_fast",), (kin2,), t1)
+    rate = None
+    if velocity:
+        # D|X|² = (D X)(z) X(1/z), and D(z) = -D(1/z) on the unit circle, so
+        # D(1 - |G|²) = D K + G D K* = (D K)(z) - G(z) (D K)(1/z) with K = 1 - G, G = D²H2;
+        # D|H3|² = (D H3)(z) H3(1/z); D|D H2|² = G(z) (D H2)(1/z): acc is integrated once
+        dh3, dk = _Section(*design.dh3("ba")), _Section(*design.dk("ba"))
+        slow = zero_phase(dh3, ("cp", "kin_slow"), (cp2, kin2), t2, backward=h3)
+        from_acc = -zero_phase(d2h2, ("acc",), (acc2,), t1, backward=dh2)
+        fast = dk.apply(kin2, dk.steady_state(start["kin_fast"]))[0]
+        fast = fast - zero_phase(d2h2, ("kin_fast",), (kin2,), t1, backward=dk)
+        rate = fast + slow[:, :k] - slow[:, k:] + from_acc
+    return _result(kin2 - low[:, k:] - high, acc_part, low[:, :k], (n, *shape), rate)
 
 
 def _warn_if_negative(design: ComplementaryDesign) -> None:

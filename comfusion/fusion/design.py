@@ -146,6 +146,9 @@ class ComplementaryDesign:
             "h3": (np.empty(0), p2, w2**2),
             "d2h2": (np.zeros(2), p1, 1.0),  # (s t1)²/(1+s t1)²
             "dh2": (np.zeros(1), p1, 1.0),  # s H2, the zero-phase acceleration factor
+            # the velocity filters: s H3 on cp, s (1 - s²H2) = s (1 + 2 s t1) / (1 + s t1)² on kin
+            "dh3": (np.zeros(1), p2, w2**2),
+            "dk": (np.array([0.0, -0.5 * w1]), p1, 2.0 / t1),
         }
 
     @cached_property
@@ -197,6 +200,15 @@ class ComplementaryDesign:
         """Discrete F(z) = D(z) H2(z) (s): applied forward-backward, ``-|F|²`` is the zero-phase
         acc weight, since F(z) F(1/z) = -D(z)² H2(z) H2(1/z) on the unit circle."""
         return self._filter("dh2", output)
+
+    def dh3(self, output: Output = "ba"):
+        """Discrete D(z) H3(z) (1/s): cp's path to the CoM velocity."""
+        return self._filter("dh3", output)
+
+    def dk(self, output: Output = "ba"):
+        """Discrete D(z) (1 - D(z)² H2(z)) (1/s): kin's path to the CoM velocity in the causal
+        filter, ``D (H1 + H3)``; ``D H1 = dk - dh3``."""
+        return self._filter("dk", output)
 
     def differentiator(self) -> tuple[np.ndarray, np.ndarray]:
         """The implied discrete differentiator D(z) = 2 fs (1 - z⁻¹)/(1 + z⁻¹) (1/s) as (b, a).
