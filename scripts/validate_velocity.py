@@ -30,6 +30,7 @@ SCENARIOS = ("treadmill-walk", "treadmill-run", "overground-walk", "standing")
 METHODS = {
     "complementary (auto)": {},
     "complementary, causal": {"mode": "causal"},
+    "complementary, causal, auto": {"mode": "causal", "crossover": "auto"},
     "Kalman, classical": {"method": "kalman"},
     "Kalman, Masuya": {"method": "masuya"},
 }

@@ -57,6 +57,7 @@ class TaskResult:
     contact_pct: float | None = None
     wrench_complete_pct: float | None = None
     method: str | None = None
+    events: int | None = None  # gait events found (the file's, else detected)
     seconds: float | None = None
     error: str | None = None
     warnings: list[str] = dataclasses.field(default_factory=list)
@@ -241,6 +242,7 @@ def _summary(task: Task, estimate, seconds: float) -> TaskResult:
         contact_pct=round(100 * float(np.mean(estimate.contact)), 1),
         wrench_complete_pct=round(100 * float(np.mean(estimate.wrench_complete)), 1),
         method=estimate.options.method,
+        events=len(estimate.events),
         seconds=round(seconds, 3),
     )
 

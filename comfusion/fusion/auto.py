@@ -201,7 +201,7 @@ def fuse_with_weights(
     if n < 4:
         zero = np.zeros_like(kin)
         return kin.copy(), zero, zero.copy()
-    t, cp, p_acc, trend = _weighted_inputs(kin, acc, cp, fs, end_s, level_s)
+    _, cp, p_acc, trend = _weighted_inputs(kin, acc, cp, fs, end_s, level_s)
     scale = fs / (2.0 * (n - 1))
     cache: dict[str, tuple[np.ndarray, ...]] = {}
 

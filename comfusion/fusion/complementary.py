@@ -458,7 +458,7 @@ def fuse_causal(
     the CoM velocity (m/s) from the derivative filters (:func:`_causal_velocity`).
     """
     design = ComplementaryDesign(f1, f2, fs)
-    kin2, acc2, cp2, shape = _check_signals(
+    kin2, acc2, cp2, _ = _check_signals(
         kin, acc, cp, _min_samples(fs) if initial is None else 1, fs
     )
     stream = ComplementaryFilter(design)

@@ -16,17 +16,23 @@ from ..options import Options, setting_info
 __all__ = [
     "CSV_COLUMNS",
     "DECIMALS",
+    "DERIVED",
+    "EVENT_COLUMNS",
     "FORMATS",
     "HDF5_DATASETS",
     "HDF5_FRESHNESS",
     "HDF5_VECTORS",
     "OUTPUT_SUFFIXES",
     "PROVENANCE_KEYS",
+    "STRIDE_QUANTITIES",
     "UNITS",
     "VECTORS",
+    "derived_columns",
+    "events_path",
     "output_name",
     "result_label",
     "sidecar_path",
+    "strides_path",
 ]
 
 # The per-frame vectors of the contract, each written as _x, _y, _z columns.
@@ -48,10 +54,32 @@ UNITS = {
     "cop": "m",
     "acc": "m/s^2",
     "grf": "N",
+    # the derived outputs (--velocity, --balance)
+    "velocity": "m/s",
+    "xcom": "m",
+    "mos": "m",
+    "inclination": "rad",
 }
+# The derived outputs: Estimate field -> its CSV column names, after the contract's columns
+# (velocity with --velocity or --balance; the rest with --balance). HDF5: one dataset each,
+# named after the field. mos is NaN where no foot is in stance, inclination where the CoP is.
+DERIVED = {
+    "velocity": ("vel_x", "vel_y", "vel_z"),
+    "xcom": ("xcom_x", "xcom_y", "xcom_z"),
+    "mos": ("mos_ap", "mos_ml"),
+    "inclination": ("incl_ap", "incl_ml"),
+}
+# The events sidecar <output stem>.events.csv (and the HDF5 group "events/": one dataset each);
+# one row per event, by time: time_s on the file's clock (s), the C3D frame, side left/right,
+# kind foot_strike/foot_off, source file/plates/markers.
+EVENT_COLUMNS = ("time_s", "frame", "side", "kind", "source")
+# Per-stride summaries (<output stem>.strides.csv, HDF5 "strides/<side>/"): these curves
+# normalised to 0-100 % of the gait cycle, mean and SD over the complete strides of a side.
+STRIDE_QUANTITIES = ("com", "velocity")
 # Decimals per quantity in the CSV: 1 µm for positions, 1e-5 m/s² for accelerations, 1 mN for
 # forces ("part": the filtered contributions of --components).
 DECIMALS = {"time": 6, "com": 6, "kin": 6, "cp": 6, "cop": 6, "acc": 5, "grf": 3, "part": 6}
+DECIMALS.update({"velocity": 6, "xcom": 6, "mos": 6, "inclination": 6, "event_time": 9})
 # HDF5: one group per trial holding these datasets (vectors N x 3, masks int8).
 HDF5_VECTORS = ("time", *VECTORS)
 HDF5_DATASETS = ("frame", *HDF5_VECTORS, "contact", "wrench_complete")
@@ -75,6 +103,11 @@ _DECIDED_KEYS = (
     "analog_rate_hz",
     "vertical_axis",
     "segment_mass_kg",
+    "events",
+    "events_source",
+    "velocity_source",
+    "balance_leg_length_m",
+    "balance_leg_length_source",
 )
 _SETTING_KEYS = tuple(
     info.record
@@ -88,6 +121,28 @@ def sidecar_path(output: str | Path) -> Path:
     """The provenance sidecar of a CSV or C3D output: ``<output>.json``."""
     output = Path(output)
     return output.with_name(output.name + ".json")
+
+
+def events_path(output: str | Path) -> Path:
+    """The events sidecar of a CSV output: ``<output stem>.events.csv`` (``walk.com.csv`` ->
+    ``walk.com.events.csv``)."""
+    output = Path(output)
+    return output.with_name(output.stem + ".events.csv")
+
+
+def strides_path(output: str | Path) -> Path:
+    """The per-stride summary sidecar of a CSV output: ``<output stem>.strides.csv``."""
+    output = Path(output)
+    return output.with_name(output.stem + ".strides.csv")
+
+
+def derived_columns(estimate) -> list[tuple[str, str, tuple[str, ...]]]:
+    """(field, unit, column names) of the derived outputs an Estimate carries, in order."""
+    return [
+        (name, UNITS[name], columns)
+        for name, columns in DERIVED.items()
+        if getattr(estimate, name, None) is not None
+    ]
 
 
 def output_name(trial_name: str | Path, fmt: str) -> Path:

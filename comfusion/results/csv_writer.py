@@ -14,14 +14,15 @@ import numpy as np
 
 from .._shared.files import atomic_path
 from ..pipeline import Estimate
-from .contract import DECIMALS, VECTORS
+from .contract import DECIMALS, VECTORS, derived_columns
 
 __all__ = ["csv_text", "estimate_columns", "estimate_table", "write_csv"]
 
 
 def estimate_columns(estimate: Estimate) -> list[tuple[str, np.ndarray, int | None]]:
     """(name, values, decimals) of every output column in contract order (decimals None for
-    integers), then the filtered contributions and segment CoMs when they were computed."""
+    integers), then the derived outputs (velocity, XCoM, margins, inclination), the filtered
+    contributions and segment CoMs when they were computed."""
     columns: list[tuple[str, np.ndarray, int | None]] = [
         ("frame", estimate.frame.astype(np.int64), None),
         ("time", np.asarray(estimate.time, dtype=float), DECIMALS["time"]),
@@ -32,6 +33,10 @@ def estimate_columns(estimate: Estimate) -> list[tuple[str, np.ndarray, int | No
             columns.append((f"{name}_{axis}", column, DECIMALS[name]))
     columns.append(("contact", estimate.contact.astype(np.int8), None))
     columns.append(("wrench_complete", estimate.wrench_complete.astype(np.int8), None))
+    for name, _, names in derived_columns(estimate):
+        values = getattr(estimate, name)
+        for k, column in enumerate(names):
+            columns.append((column, values[:, k], DECIMALS[name]))
     for name, values in (estimate.components or {}).items():
         for axis, column in zip("xyz", values.T, strict=True):
             columns.append((f"{name}_{axis}", column, DECIMALS["part"]))

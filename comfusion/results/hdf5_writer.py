@@ -22,8 +22,9 @@ import numpy as np
 from .._shared.files import atomic_path, file_lock
 from ..errors import ComfusionError
 from ..pipeline import Estimate
-from .contract import HDF5_FRESHNESS, HDF5_VECTORS, UNITS
+from .contract import EVENT_COLUMNS, HDF5_FRESHNESS, HDF5_VECTORS, UNITS, derived_columns
 from .provenance import provenance
+from .sidecars import stride_curves_of
 
 __all__ = ["current_groups", "write_hdf5"]
 
@@ -56,13 +57,49 @@ def _write_group(handle, estimate: Estimate, record: dict, name: str) -> None:
         )
         segments.attrs["units"] = "m"
         segments.attrs["segment_names"] = list(estimate.segment_names)
+    for key, _, _ in derived_columns(estimate):
+        group.create_dataset(key, data=getattr(estimate, key), compression="gzip", shuffle=True)
     for key, unit in UNITS.items():
-        group[key].attrs["units"] = unit
+        if key in group:
+            group[key].attrs["units"] = unit
+    _write_events(group, estimate.events)
+    _write_strides(group, stride_curves_of(estimate))
     for key, value in record.items():
         if key != "units":
             group.attrs[key] = _attribute(value)
     group.attrs["units"] = "frame 1; time s; com kin cp cop m; acc m/s^2; grf N"
     group.attrs["source_mtime_ns"] = _mtime_ns(estimate.path)
+
+
+def _write_events(group, events) -> None:
+    """The ``events/`` group: ``time_s`` (s, file clock), ``frame``, and the strings ``side``,
+    ``kind``, ``source`` (variable-length UTF-8), one entry per event in time order."""
+    import h5py
+
+    events = sorted(events, key=lambda e: (e.time_s, e.side, e.kind))
+    target = group.create_group("events")
+    target.create_dataset("time_s", data=np.array([e.time_s for e in events], dtype=float))
+    target["time_s"].attrs["units"] = "s"
+    target.create_dataset("frame", data=np.array([e.frame for e in events], dtype=np.int64))
+    text = h5py.string_dtype("utf-8")
+    for name in EVENT_COLUMNS[2:]:
+        target.create_dataset(name, data=[getattr(e, name) for e in events], dtype=text)
+
+
+def _write_strides(group, summaries: dict) -> None:
+    """``strides/<side>/``: ``<quantity>_mean`` and ``<quantity>_sd`` (101, 3) over the gait
+    cycle, ``percent`` (101,) and ``n_strides`` (the complete strides averaged)."""
+    if not summaries:
+        return
+    target = group.create_group("strides")
+    for side, summary in summaries.items():
+        sub = target.create_group(side)
+        sub.create_dataset("percent", data=summary.percent)
+        sub.create_dataset("n_strides", data=summary.complete("com"))
+        for name in summary.mean:
+            for stat, values in (("mean", summary.mean[name]), ("sd", summary.sd[name])):
+                sub.create_dataset(f"{name}_{stat}", data=values)
+                sub[f"{name}_{stat}"].attrs["units"] = UNITS[name]
 
 
 def _mtime_ns(path) -> int:

@@ -14,6 +14,7 @@ import numpy as np
 from .._shared.files import atomic_path, file_sha256
 from ..pipeline import Estimate
 from .contract import PROVENANCE_KEYS, UNITS, sidecar_path
+from .sidecars import events_source
 
 __all__ = ["provenance", "write_sidecar"]
 
@@ -57,11 +58,21 @@ def provenance(estimate: Estimate, fingerprint: str | None = None) -> dict:
         "analog_rate_hz": estimate.analog_rate_hz,
         "vertical_axis": estimate.vertical_axis.label,
         "segment_mass_kg": _segment_masses(estimate),
+        "events": len(estimate.events),
+        "events_source": events_source(estimate.events),
+        "velocity_source": estimate.velocity_source,
+        "balance_leg_length_m": estimate.leg_length_m,
+        "balance_leg_length_source": estimate.leg_length_source,
         "units": {
             "position": UNITS["com"],
             "acceleration": UNITS["acc"],
             "force": UNITS["grf"],
             "time": UNITS["time"],
+            **{
+                name: UNITS[name]
+                for name in ("velocity", "xcom", "mos", "inclination")
+                if getattr(estimate, name) is not None
+            },
         },
         "notes": list(estimate.notes),
     }

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import ComfusionError
@@ -11,24 +12,30 @@ from .contract import FORMATS
 from .csv_writer import write_csv
 from .hdf5_writer import write_hdf5
 from .provenance import provenance, write_sidecar
+from .sidecars import write_sidecar_tables
 
 __all__ = ["write_estimate"]
 
 
 def write_estimate(
-    estimate: Estimate, output: str | Path | None, fmt: str, fingerprint: str, events=()
+    estimate: Estimate, output: str | Path | None, fmt: str, fingerprint: str, events=None
 ):
     """Write one trial's result in ``fmt`` (csv, hdf5 or c3d) to ``output`` (None: the CSV to
-    stdout), with its provenance record (a sidecar for csv and c3d, attributes for hdf5).
-    ``events`` (gait events, see ``write_c3d_copy``) replace the C3D copy's own when given."""
+    stdout), with its provenance record (a sidecar for csv and c3d, attributes for hdf5). The
+    CSV gets its events and strides sidecars (``write_sidecar_tables``), the HDF5 group its
+    events and strides groups, the C3D copy its events: ``events`` (GaitEvents) when given,
+    else the estimate's own."""
     if output is None:
         write_csv(estimate, "-")
         return
     output = Path(output)
+    if events is not None:
+        estimate = replace(estimate, events=tuple(events))
     if fmt == "csv":
         write_csv(estimate, output)
+        write_sidecar_tables(estimate, output)
     elif fmt == "c3d":
-        write_c3d_copy(estimate, output, events=events)
+        write_c3d_copy(estimate, output, events=estimate.events)
     elif fmt == "hdf5":
         write_hdf5([(estimate, fingerprint)], output, fresh=True)
         return
