@@ -11,7 +11,7 @@ instant)::
     trial = comfusion.read_trial("walk.c3d")              # a Trial: markers in m, plates in SI
     result = comfusion.estimate(trial, comfusion.Options(method="complementary"))
     comfusion.write_csv(result, "walk.com.csv")           # the output contract
-    table = comfusion.estimate_table(result)              # the same columns as a DataFrame
+    df = result.to_dataframe()                            # indexed by time_s, units in df.attrs
 
 Lower layers live in the subpackages, left to right along the data flow: ``io``, ``body``,
 ``plates``, ``fusion``, ``pipeline``, ``results``, ``sim``, ``study``, ``app``.
@@ -30,7 +30,8 @@ _EXPORTS = {
     "Trial": ".io",
     "read_trial": ".io",
     "Estimate": ".pipeline",
-    "estimate": ".pipeline",
+    "estimate": ".results.frames",
+    "Result": ".results.frames",
     "estimate_trial": ".pipeline",
     "write_csv": ".results",
     "write_hdf5": ".results",

@@ -462,15 +462,15 @@ def kinematic_velocity(kin: np.ndarray, fs: float) -> np.ndarray:
 
 
 def hand_over_velocity(fused: Fused, inputs: FusionInputs, causal: bool) -> np.ndarray:
-    """The velocity (n, 3) m/s of :func:`hand_over`'s CoM: the fusion's where the wrench is
-    usable, kin's (:func:`kinematic_velocity`) where not, blended as the positions are (with the
-    blend's own rate times the fused - kin difference); NaN where kin is missing."""
-    weight = handover_weight(inputs.usable, inputs.fs, causal)
-    rate = np.gradient(weight) * inputs.fs if len(weight) > 1 else np.zeros_like(weight)
+    """The velocity (n, 3) m/s that goes with :func:`hand_over`'s CoM: the fusion's where the
+    wrench is usable, kin's (:func:`kinematic_velocity`) where not, blended with the same
+    weights; NaN where kin is missing. The blend's own rate times (fused - kin) is left out:
+    it is the hand-over's, not the body's (on simulated overground walking it doubled the
+    lateral velocity error of the hand-over frames)."""
+    weight = handover_weight(inputs.usable, inputs.fs, causal)[:, None]
     kin_velocity = kinematic_velocity(inputs.kin, inputs.fs)
-    fused_velocity = np.where(weight[:, None] > 0, fused.velocity, 0.0)
-    velocity = kin_velocity + weight[:, None] * (fused_velocity - kin_velocity)
-    velocity += rate[:, None] * np.where(weight[:, None] > 0, fused.com - inputs.kin, 0.0)
+    fused_velocity = np.where(weight > 0, fused.velocity, 0.0)
+    velocity = kin_velocity + weight * (fused_velocity - kin_velocity)
     velocity[inputs.kin_missing] = np.nan
     return velocity
 
@@ -699,12 +699,14 @@ def _velocity_fields(trial: Trial, options: Options, fields: dict) -> dict:
 
 def _balance_fields(trial: Trial, body, fields: dict, notes: list[str]) -> dict:
     """XCoM, margins of stability, inclination and the pendulum length
-    (``comfusion.events.derived_measures``); NaN arrays with a warning when the trial lacks
-    what they need (foot markers, a direction of progression, a pendulum length)."""
+    (``comfusion.events.derived_measures``; the inclination NaN where the wrench is incomplete,
+    the plates' CoP not the body's); NaN arrays with a warning when the trial lacks what they
+    need (foot markers, a direction of progression, a pendulum length)."""
     from .events.derived import derived_measures
 
-    com, cop = fields["com"], fields.get("cop")
-    up = fields["vertical_axis"].unit
+    com, up = fields["com"], fields["vertical_axis"].unit
+    # the plates' CoP is the body's only where they see every contact
+    cop = np.where(fields["wrench_complete"][:, None], fields["cop"], np.nan)
     try:
         derived = derived_measures(
             trial, fields["events"], com, fields["velocity"], cop, up, body.joint_centres
