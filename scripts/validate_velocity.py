@@ -6,7 +6,8 @@ CoM velocity: RMSE per axis (mm/s) against that of the central difference of kin
 of stability (AP, ML) of the default estimate are compared with the truth-based ones: the true
 CoM and velocity through the same balance function (same events, base of support and pendulum
 length). Overground, only the wrench-complete frames are scored (elsewhere every method's CoM is
-kin's, as in the README's Accuracy table); frames within 0.5 s of the ends are left out.
+kin's, as in the README's Accuracy table), and again on the frames where the hand-over weight
+is 1 (the velocity wholly the fusion's); frames within 0.5 s of the ends are left out.
 
     python scripts/validate_velocity.py --seeds 3 --duration 20 [--json out.json]
 """
@@ -24,6 +25,7 @@ import numpy as np
 from comfusion import Options, estimate, read_trial
 from comfusion.errors import DataWarning
 from comfusion.events.derived import derived_measures
+from comfusion.pipeline import handover_weight
 from comfusion.sim import SimulationConfig, simulate, write_simulation
 
 SCENARIOS = ("treadmill-walk", "treadmill-run", "overground-walk", "standing")
@@ -60,23 +62,59 @@ def run_case(scenario: str, seed: int, duration_s: float, folder: Path) -> dict:
         results = {name: estimate(trial, Options(balance=True, **o)) for name, o in METHODS.items()}
     base = results["complementary (auto)"]
     n, fs = base.n_frames, base.point_rate_hz
-    keep = np.zeros(n, bool)
-    keep[round(TRIM_S * fs) : n - round(TRIM_S * fs)] = True
+    inner = np.zeros(n, bool)
+    inner[round(TRIM_S * fs) : n - round(TRIM_S * fs)] = True
+    masks = {scenario: inner}
     if scenario == "overground-walk":
-        keep &= base.wrench_complete
+        usable = base.wrench_complete & np.isfinite(base.kin).all(axis=1)
+        fused = handover_weight(usable, fs, causal=False) >= 1.0
+        masks = {
+            f"{scenario}, complete frames": inner & base.wrench_complete,
+            f"{scenario}, fully fused frames": inner & fused,
+        }
     true_v = truth["vel"][:n]
-    kin_cd = np.gradient(base.kin, axis=0) * fs
-    out["sq"]["kin central difference"] = np.nansum((kin_cd - true_v)[keep] ** 2, axis=0)
-    for name, result in results.items():
-        out["sq"][name] = np.nansum((result.velocity - true_v)[keep] ** 2, axis=0)
-    out["n"] = int(keep.sum())
+    velocities = {"kin central difference": np.gradient(base.kin, axis=0) * fs}
+    velocities.update({name: result.velocity for name, result in results.items()})
     reference = derived_measures(
         trial, base.events, truth["com"][:n], true_v, base.cop, base.vertical_axis.unit
     )
     error = base.mos - reference.mos
-    valid = keep[:, None] & np.isfinite(error)
-    out["mos_error"] = [error[valid[:, k], k].tolist() for k in range(2)]
+    out = {}
+    for label, keep in masks.items():
+        valid = keep[:, None] & np.isfinite(error)
+        out[label] = {
+            "sq": {k: np.nansum((v - true_v)[keep] ** 2, axis=0) for k, v in velocities.items()},
+            "n": int(keep.sum()),
+            "mos_error": [error[valid[:, k], k].tolist() for k in range(2)],
+        }
     return out
+
+
+def _report(label: str, cases: list[dict], args) -> dict:
+    count = sum(c["n"] for c in cases)
+    rmse = {
+        name: 1000 * np.sqrt(sum(c["sq"][name] for c in cases) / count) for name in cases[0]["sq"]
+    }
+    mos = [np.concatenate([c["mos_error"][k] for c in cases]) for k in range(2)]
+    entry = {"rmse_mm_s": {k: v.tolist() for k, v in rmse.items()}, "mos": {}}
+    print(f"\n{label} ({args.seeds} x {args.duration:g} s, {count} frames scored)")
+    reference = rmse["kin central difference"]
+    for name, value in rmse.items():
+        ratio = value / reference
+        print(
+            f"  {name:28s} RMSE x y z {value[0]:6.1f} {value[1]:6.1f} {value[2]:6.1f} mm/s"
+            f"  ({ratio[0]:.2f} {ratio[1]:.2f} {ratio[2]:.2f} of kin's)"
+        )
+    for k, axis in enumerate(("AP", "ML")):
+        e = 1000 * mos[k]
+        if e.size:
+            stats = (float(e.mean()), float(np.sqrt(np.mean(e**2))), float(np.mean(abs(e) <= 5)))
+            entry["mos"][axis] = stats
+            print(
+                f"  MoS {axis}: error mean {stats[0]:+.1f} mm, RMS {stats[1]:.1f} mm, "
+                f"{100 * stats[2]:.0f} % of {e.size} stance frames within 5 mm"
+            )
+    return entry
 
 
 def main() -> None:
@@ -86,38 +124,12 @@ def main() -> None:
     parser.add_argument("--json")
     args = parser.parse_args()
     table = {}
+    seeds = range(1, args.seeds + 1)
     with tempfile.TemporaryDirectory() as scratch:
         for scenario in SCENARIOS:
-            cases = [
-                run_case(scenario, s, args.duration, Path(scratch))
-                for s in range(1, args.seeds + 1)
-            ]
-            count = sum(c["n"] for c in cases)
-            rmse = {
-                name: 1000 * np.sqrt(sum(c["sq"][name] for c in cases) / count)
-                for name in cases[0]["sq"]
-            }
-            mos = [np.concatenate([c["mos_error"][k] for c in cases]) for k in range(2)]
-            table[scenario] = {"rmse_mm_s": {k: v.tolist() for k, v in rmse.items()}, "mos": {}}
-            print(f"\n{scenario} ({args.seeds} x {args.duration:g} s, {count} frames scored)")
-            reference = np.linalg.norm(rmse["kin central difference"])
-            for name, value in rmse.items():
-                ratio = np.linalg.norm(value) / reference
-                worst = max(value / rmse["kin central difference"])
-                print(
-                    f"  {name:24s} RMSE x y z {value[0]:6.1f} {value[1]:6.1f} {value[2]:6.1f} mm/s"
-                    f"  (x{ratio:.2f} of kin's; worst axis x{worst:.2f})"
-                )
-            for k, axis in enumerate(("AP", "ML")):
-                e = 1000 * mos[k]
-                if e.size:
-                    within = 100 * np.mean(np.abs(e) <= 5.0)
-                    stats = (float(e.mean()), float(np.sqrt(np.mean(e**2))), float(within))
-                    table[scenario]["mos"][axis] = stats
-                    print(
-                        f"  MoS {axis}: error mean {stats[0]:+.1f} mm, RMS {stats[1]:.1f} mm, "
-                        f"{stats[2]:.0f} % of {e.size} stance frames within 5 mm"
-                    )
+            runs = [run_case(scenario, s, args.duration, Path(scratch)) for s in seeds]
+            for label in runs[0]:
+                table[label] = _report(label, [r[label] for r in runs], args)
     if args.json:
         Path(args.json).write_text(json.dumps(table, indent=2))
 
