@@ -132,6 +132,30 @@ def main() -> None:
                 table[label] = _report(label, [r[label] for r in runs], args)
     if args.json:
         Path(args.json).write_text(json.dumps(table, indent=2))
+    print("\n" + markdown(table))
+
+
+def markdown(table: dict) -> str:
+    """The README's tables: velocity RMSE x y z (mm/s) per variant and scenario, and the MoS."""
+    labels = list(table)
+    names = list(table[labels[0]]["rmse_mm_s"])
+    lines = ["| velocity | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
+    for name in names:
+        cells = []
+        for label in labels:
+            value = np.array(table[label]["rmse_mm_s"][name])
+            ratio = value / np.array(table[label]["rmse_mm_s"]["kin central difference"])
+            cells.append(" ".join(f"{v:.1f}" for v in value) + f" ({ratio.max():.2f})")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", "| margin of stability | AP mean / RMS, within 5 mm | ML |", "|---|---|---|"]
+    for label in labels:
+        mos = table[label]["mos"]
+        cells = [
+            f"{mos[a][0]:+.1f} / {mos[a][1]:.1f} mm, {100 * mos[a][2]:.0f} %" if a in mos else "-"
+            for a in ("AP", "ML")
+        ]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

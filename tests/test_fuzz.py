@@ -79,7 +79,7 @@ def test_mutated_files_never_take_the_batch_down(tmp_path):
             )
     # no partial output anywhere; every CSV written is complete and parses
     assert not list(out.rglob("*.part")) and not list(out.rglob(".*"))
-    for csv in out.rglob("*.csv"):
+    for csv in out.rglob("*.com.csv"):  # not the events and strides sidecars
         lines = csv.read_text().splitlines()
         assert lines[0].startswith("frame,time,com_x") and len(lines) > 1
     written = {p.name.removesuffix(".com.csv") + ".c3d" for p in out.rglob("*.com.csv")}
