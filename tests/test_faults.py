@@ -472,7 +472,7 @@ def test_every_output_honours_the_umask(tmp_path, one_estimate, mask):
     finally:
         os.umask(old)
     outputs = [p for p in tmp_path.iterdir() if not p.name.startswith(".")]
-    assert len(outputs) == 9  # csv, c3d and their sidecars, the events and strides, h5, study, plain
+    assert len(outputs) == 9  # csv, c3d, their sidecars, events, strides, h5, study, plain
     for path in outputs:
         assert path.stat().st_mode & 0o777 == 0o666 & ~mask, path
 
