@@ -117,6 +117,7 @@ class Estimate:
     segment_com: np.ndarray | None = None  # (n, S, 3) m, with Options(segments=True)
     segment_mass_kg: np.ndarray | None = None  # (S,) kg, from the mass used
     events: tuple = ()  # GaitEvents (comfusion.events): the file's, else detected
+    file_events: int = 0  # entries of the file's own EVENT section (any label)
     velocity: np.ndarray | None = None  # (n, 3) m/s, from the fusion (--velocity, --balance)
     velocity_source: str | None = None
     xcom: np.ndarray | None = None  # (n, 3) m, extrapolated CoM (--balance)
@@ -647,6 +648,7 @@ def _estimate(trial: Trial, options: Options, body, **fields) -> Estimate:
     velocity and balance measures when asked for."""
     notes = list(fields.pop("notes", ()))
     fields["events"] = _events(trial, notes)
+    fields["file_events"] = len(trial.events)
     if options.wants_velocity:
         fields.update(_velocity_fields(trial, options, fields))
     if options.balance:

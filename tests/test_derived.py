@@ -282,6 +282,49 @@ def test_the_c3d_copy_carries_the_events_for_both_readers(walk, tmp_path):
     assert sorted(contexts) == sorted(e.side.capitalize() for e in result.events)
 
 
+def test_detected_events_go_into_a_c3d_copy_without_events_of_its_own(tmp_path):
+    import dataclasses
+
+    from comfusion.sim import SimulationConfig, simulate, write_simulation
+
+    sim = simulate(SimulationConfig(scenario="treadmill-walk", duration_s=3.0, seed=41))
+    path = tmp_path / "no_events.c3d"
+    write_simulation(dataclasses.replace(sim, events=[]), path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DataWarning)
+        result = estimate(path)
+    assert result.file_events == 0 and result.events
+    assert {e.source for e in result.events} <= {"plates", "markers"}
+    out = tmp_path / "no_events.com.c3d"
+    write_estimate(result, out, "c3d", "f")
+    _same_events(read_events(read_trial(out)), result.events, source=False)
+    with open(out, "rb") as handle:
+        times = c3dpkg.Reader(handle).get("EVENT:TIMES").float_array
+    np.testing.assert_allclose(
+        np.sort(times[:, 0] * 60 + times[:, 1]), [e.time_s for e in result.events], atol=1e-6
+    )
+
+
+def test_the_files_own_events_section_is_kept_in_the_copy(tmp_path):
+    import ezc3d
+    from conftest import shared_file
+
+    source = shared_file("c3dorg_mac_sample_jump2.c3d")  # Start, Take-Off, Landing, End
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DataWarning)
+        result = estimate(source)
+    assert result.file_events == 4 and result.events  # gait events detected all the same
+    out = tmp_path / "jump.com.c3d"
+    write_estimate(result, out, "c3d", "f")
+    before = ezc3d.c3d(str(source))["parameters"]["EVENT"]
+    after = ezc3d.c3d(str(out))["parameters"]["EVENT"]
+    assert list(after["LABELS"]["value"]) == list(before["LABELS"]["value"])
+    np.testing.assert_array_equal(after["TIMES"]["value"], before["TIMES"]["value"])
+    csv = tmp_path / "jump.com.csv"
+    write_estimate(result, csv, "csv", "f")
+    _same_events(read_events_csv(events_path(csv)), result.events)
+
+
 def test_detected_events_round_trip_with_their_source(tmp_path):
     path, _ = simulated("treadmill-walk", 4.0, seed=41)
     trial = read_trial(path)

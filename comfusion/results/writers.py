@@ -24,18 +24,21 @@ def write_estimate(
     stdout), with its provenance record (a sidecar for csv and c3d, attributes for hdf5). The
     CSV gets its events and strides sidecars (``write_sidecar_tables``), the HDF5 group its
     events and strides groups, the C3D copy its events: ``events`` (GaitEvents) when given,
-    else the estimate's own."""
+    else the estimate's own — in the C3D copy only when the file has no EVENT section of its
+    own, which is kept as it is (with its non-gait events: Start, Take-Off, General...)."""
     if output is None:
         write_csv(estimate, "-")
         return
     output = Path(output)
+    copy_events = estimate.events if not estimate.file_events else ()
     if events is not None:
         estimate = replace(estimate, events=tuple(events))
+        copy_events = estimate.events
     if fmt == "csv":
         write_csv(estimate, output)
         write_sidecar_tables(estimate, output)
     elif fmt == "c3d":
-        write_c3d_copy(estimate, output, events=estimate.events)
+        write_c3d_copy(estimate, output, events=copy_events)
     elif fmt == "hdf5":
         write_hdf5([(estimate, fingerprint)], output, fresh=True)
         return
