@@ -417,4 +417,5 @@ def test_study_table_columns_fill_the_page_width(real_report):
     widths = [float(w) for w in re.findall(r"width:([\d.]+)%", table.split("</colgroup>")[0])]
     header = table.split("</thead>", 1)[0]
     assert sum(widths) == pytest.approx(100.0, abs=0.05)
-    assert len(widths) == 16 == header.count("<th rowspan=2>") + 6  # one width per column
+    subject = "<th rowspan=2>subject</th>" in header  # a column when a trial records one
+    assert len(widths) == 16 + subject == header.count("<th rowspan=2>") + 6  # one per column

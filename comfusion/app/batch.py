@@ -58,6 +58,7 @@ class TaskResult:
     wrench_complete_pct: float | None = None
     reconstruction: dict | None = None  # markers, frames, longest stretch... (provenance's)
     method: str | None = None
+    events: int | None = None  # gait events found (the file's, else detected)
     seconds: float | None = None
     error: str | None = None
     warnings: list[str] = dataclasses.field(default_factory=list)
@@ -243,6 +244,7 @@ def _summary(task: Task, estimate, seconds: float) -> TaskResult:
         wrench_complete_pct=round(100 * float(np.mean(estimate.wrench_complete)), 1),
         reconstruction=estimate.reconstruction,
         method=estimate.options.method,
+        events=len(estimate.events),
         seconds=round(seconds, 3),
     )
 

@@ -14,14 +14,15 @@ import numpy as np
 
 from .._shared.files import atomic_path
 from ..pipeline import Estimate
-from .contract import CALIBRATED_VECTORS, DECIMALS, RECONSTRUCTED_COLUMN, VECTORS
+from .contract import CALIBRATED_VECTORS, DECIMALS, RECONSTRUCTED_COLUMN, VECTORS, derived_columns
 
 __all__ = ["csv_text", "estimate_columns", "estimate_table", "reconstructed_flags", "write_csv"]
 
 
 def estimate_columns(estimate: Estimate) -> list[tuple[str, np.ndarray, int | None]]:
     """(name, values, decimals) of every output column in contract order (decimals None for
-    integers), then the filtered contributions and segment CoMs when they were computed."""
+    integers), then the derived outputs (velocity, XCoM, margins, inclination), the filtered
+    contributions and segment CoMs when they were computed."""
     columns: list[tuple[str, np.ndarray, int | None]] = [
         ("frame", estimate.frame.astype(np.int64), None),
         ("time", np.asarray(estimate.time, dtype=float), DECIMALS["time"]),
@@ -38,6 +39,10 @@ def estimate_columns(estimate: Estimate) -> list[tuple[str, np.ndarray, int | No
         if values is not None:
             for axis, column in zip("xyz", values.T, strict=True):
                 columns.append((f"{name}_{axis}", column, DECIMALS[name]))
+    for name, _, names in derived_columns(estimate):
+        values = getattr(estimate, name)
+        for k, column in enumerate(names):
+            columns.append((column, values[:, k], DECIMALS[name]))
     for name, values in (estimate.components or {}).items():
         for axis, column in zip("xyz", values.T, strict=True):
             columns.append((f"{name}_{axis}", column, DECIMALS["part"]))

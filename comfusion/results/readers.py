@@ -26,33 +26,24 @@ from ..events.gait_event import KINDS, SIDES, SOURCES, GaitEvent
 from ..plates.vertical import VerticalAxis
 from .contract import (
     CSV_COLUMNS,
+    DERIVED,
+    EVENT_COLUMNS,
+    EVENTS_SUFFIX,
     HDF5_DATASETS,
     PROVENANCE_KEYS,
+    STRIDES_SUFFIX,
     VECTORS,
     result_label,
     sidecar_path,
 )
 
-__all__ = ["DERIVED", "StrideTable", "TrialResult", "load_results"]
+__all__ = ["StrideTable", "TrialResult", "load_results", "read_events_csv"]
 
 # Which files are read as HDF5 (by name or by their first bytes); everything else is read as CSV.
 _HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 # The vertical when a result does not record one it names: +z, assumed (not detected).
 _ASSUMED_VERTICAL = VerticalAxis(2, 1, False, math.nan)
-# The optional items of the shared output contract as the report reads them. Their home is
-# .contract, where the outputs side writes them from: once it defines these names and the
-# sidecar naming there, these four constants should be imported from it instead.
-# The derived quantities of ``--balance``: HDF5 dataset -> the CSV columns that hold it.
-DERIVED = {
-    "velocity": ("vel_x", "vel_y", "vel_z"),
-    "xcom": ("xcom_x", "xcom_y", "xcom_z"),
-    "mos": ("mos_ap", "mos_ml"),
-    "inclination": ("incl_ap", "incl_ml"),
-}
-# Sidecars of a result CSV that are not results themselves (a folder search passes over them).
-_EVENTS_SUFFIX, _STRIDES_SUFFIX = ".events.csv", ".strides.csv"
-_EVENT_COLUMNS = ["time_s", "frame", "side", "kind", "source"]
 
 
 class _NotAResult(ComfusionError):
@@ -162,7 +153,7 @@ def _folder_results(folder: Path) -> list[Path]:
         for path in folder.rglob("*")
         if path.is_file()
         and path.suffix.lower() in suffixes
-        and not path.name.lower().endswith((_EVENTS_SUFFIX, _STRIDES_SUFFIX))
+        and not path.name.lower().endswith((EVENTS_SUFFIX, STRIDES_SUFFIX))
         and not any(part.startswith(".") for part in path.relative_to(folder).parts)
     )
 
@@ -249,20 +240,25 @@ def _csv_rows(path: Path) -> tuple[list[str], list[list[str]]]:
 
 
 def _read_events_csv(path: Path) -> tuple[GaitEvent, ...]:
-    sidecar = _companion(path, _EVENTS_SUFFIX)
-    if sidecar is None:
-        return ()
+    sidecar = _companion(path, EVENTS_SUFFIX)
+    return () if sidecar is None else read_events_csv(sidecar)
+
+
+def read_events_csv(sidecar: str | Path) -> tuple[GaitEvent, ...]:
+    """The gait events of an events sidecar (``<output stem>.events.csv``), sorted by time;
+    unreadable files, another header and invalid rows are left out with a DataWarning."""
+    sidecar = Path(sidecar)
     try:
         header, rows = _csv_rows(sidecar)
     except OSError as error:
         warnings.warn(f"{sidecar}: unreadable ({error.strerror}); no events", DataWarning, 4)
         return ()
-    if header[: len(_EVENT_COLUMNS)] != _EVENT_COLUMNS:
+    if tuple(header[: len(EVENT_COLUMNS)]) != EVENT_COLUMNS:
         warnings.warn(
-            f"{sidecar}: the header is not {','.join(_EVENT_COLUMNS)}; no events", DataWarning, 4
+            f"{sidecar}: the header is not {','.join(EVENT_COLUMNS)}; no events", DataWarning, 4
         )
         return ()
-    return _events(sidecar, [row[: len(_EVENT_COLUMNS)] for row in rows])
+    return _events(sidecar, [row[: len(EVENT_COLUMNS)] for row in rows])
 
 
 def _events(where: Path | str, rows: Sequence[Sequence]) -> tuple[GaitEvent, ...]:
@@ -289,7 +285,7 @@ def _events(where: Path | str, rows: Sequence[Sequence]) -> tuple[GaitEvent, ...
 
 
 def _read_strides_csv(path: Path) -> dict[str, StrideTable]:
-    sidecar = _companion(path, _STRIDES_SUFFIX)
+    sidecar = _companion(path, STRIDES_SUFFIX)
     if sidecar is None:
         return {}
     try:
@@ -401,11 +397,11 @@ def _hdf5_strings(dataset) -> list[str]:
 def _hdf5_events(group, where: str) -> tuple[GaitEvent, ...]:
     """The group's ``events/`` (time_s, frame, side, kind, source), empty when absent."""
     events = group.get("events")
-    if events is None or not all(key in events for key in _EVENT_COLUMNS):
+    if events is None or not all(key in events for key in EVENT_COLUMNS):
         return ()
     try:
-        columns = [np.atleast_1d(events[key][()]).tolist() for key in _EVENT_COLUMNS[:2]]
-        columns += [_hdf5_strings(events[key]) for key in _EVENT_COLUMNS[2:]]
+        columns = [np.atleast_1d(events[key][()]).tolist() for key in EVENT_COLUMNS[:2]]
+        columns += [_hdf5_strings(events[key]) for key in EVENT_COLUMNS[2:]]
     except (TypeError, ValueError, OSError):
         warnings.warn(f"{where}: unreadable events; left out", DataWarning, stacklevel=5)
         return ()

@@ -47,6 +47,9 @@ _DECIDED = {
     "events_source": ("gait events from", None),
     "velocity_source": ("CoM velocity from", None),
     "balance_leg_length_m": ("pendulum length l of ω0 = √(g/l)", "m"),
+    "balance_leg_length_source": ("pendulum length from", None),
+    "kin_correction": ("plate calibration of kin", None),
+    "reconstruction": ("marker gaps reconstructed", None),
     "subject": ("subject", None),
     "session_date": ("session date", None),
     "comfusion_version": ("comfusion version", None),
@@ -155,12 +158,32 @@ def settings_rows(settings: dict) -> list[tuple[str, str]]:
         elif key == "segment_mass_kg" and isinstance(value, dict):
             total = sum(v for v in value.values() if isinstance(v, int | float))
             text = f"{len(value)} segments, {total:.1f} kg in all"
+        elif key == "kin_correction" and isinstance(value, dict):
+            text = str(value.get("note") or humanise(value))
+        elif key == "reconstruction" and isinstance(value, dict):
+            text = _reconstruction_text(value)
         elif key == "source_sha256" and isinstance(value, str):
             text = value[:16] + "…"
         else:
             text = humanise(value, unit)
         rows.append((label, text))
     return rows
+
+
+def _reconstruction_text(counts: dict) -> str:
+    """The provenance's gap counts in words."""
+    if not counts.get("markers") and not counts.get("stand_in_frames"):
+        return "none needed"
+    text = (
+        f"{counts.get('markers', 0)} marker(s) on {counts.get('frames', 0)} frames (longest "
+        f"stretch {counts.get('longest_stretch_frames', 0)} frames, rigid-fit residual up to "
+        f"{counts.get('max_residual_mm', 0)} mm)"
+    )
+    if counts.get("stand_in_frames"):
+        text += f"; a segment stood in on {counts['stand_in_frames']} frames"
+    if counts.get("refused_stretches"):
+        text += f"; {counts['refused_stretches']} stretch(es) refused"
+    return text
 
 
 def _crossover_choice(settings: dict) -> str:
