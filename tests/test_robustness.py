@@ -388,13 +388,13 @@ def _cut_in_flight(run: Simulation) -> Simulation:
 def flight_start(tmp_path_factory):
     folder = tmp_path_factory.mktemp("flight")
     out = {}
-    for with_mass in (True, False):
-        run = simulate(
-            SimulationConfig(
-                scenario="treadmill-run", duration_s=4.0, seed=3, write_processing=with_mass
-            )
-        )
-        cut = _cut_in_flight(run)
+    run = simulate(SimulationConfig(scenario="treadmill-run", duration_s=4.0, seed=3))
+    # the same trial without its PROCESSING measurements (no body mass in the file)
+    unweighed = dataclasses.replace(
+        run, processing={}, config=dataclasses.replace(run.config, write_processing=False)
+    )
+    for with_mass, sim in ((True, run), (False, unweighed)):
+        cut = _cut_in_flight(sim)
         out[with_mass] = (cut, _write(cut, folder / f"flight_start_{with_mass}.c3d"))
     return out
 
