@@ -273,8 +273,8 @@ def hang_on_walk(task: Task):
 def test_a_trial_that_hangs_is_stopped_and_the_others_go_on(session, tmp_path, monkeypatch):
     import comfusion.app.batch as batch
 
-    # 15 s: far above a trial's 0.3 s, with room for a machine loaded tenfold (CI neighbours)
-    monkeypatch.setattr(batch, "TASK_TIMEOUT_BASE_S", 15.0)
+    # 10 s: far above a trial's 0.3 s, with room for a machine loaded several times over
+    monkeypatch.setattr(batch, "TASK_TIMEOUT_BASE_S", 10.0)
     monkeypatch.setattr(batch, "TASK_TIMEOUT_PER_MB_S", 0.0)
     trials = expand_inputs([str(session)])
     tasks, _ = plan_tasks(trials, f"{tmp_path}/out/", "csv", Options())
