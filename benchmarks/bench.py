@@ -8,7 +8,7 @@ already exist are reused. In one process, the floor is the bare ``ezc3d.c3d(path
 ``comfusion.pipeline.estimate`` calls, in order, best of 5 each:
 
 * read     ``comfusion.io.trial.read_trial`` (ezc3d plus unit conversion and plate extraction)
-* plates   ``comfusion.pipeline.plate_signals`` (zeroing, wrench, resampling to the point rate)
+* plates   ``comfusion.plates.plate_signals`` (zeroing, wrench, resampling to the point rate)
 * body     ``comfusion.body.model.compute_kinematic_com`` (the kinematic CoM)
 * fusion   the rest of ``estimate_trial``: contact and wrench-complete masks, body mass, force
            offset, the estimator and the hand-over (``estimate_trial`` minus plates and body);
