@@ -9,7 +9,7 @@ length). Overground, only the wrench-complete frames are scored (elsewhere every
 kin's, as in the README's Accuracy table), and again on the frames where the hand-over weight
 is 1 (the velocity wholly the fusion's); frames within 0.5 s of the ends are left out.
 
-    python scripts/validate_velocity.py --seeds 3 --duration 20 [--json out.json]
+    python scripts/validate_velocity.py --seeds 3 --duration 20 [--scenario S ...] [--json out.json]
 """
 
 from __future__ import annotations
@@ -122,11 +122,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--duration", type=float, default=20.0)
     parser.add_argument("--json")
+    parser.add_argument("--scenario", action="append", choices=SCENARIOS, help="default: all")
     args = parser.parse_args()
     table = {}
     seeds = range(1, args.seeds + 1)
     with tempfile.TemporaryDirectory() as scratch:
-        for scenario in SCENARIOS:
+        for scenario in args.scenario or SCENARIOS:
             runs = [run_case(scenario, s, args.duration, Path(scratch)) for s in seeds]
             for label in runs[0]:
                 table[label] = _report(label, [r[label] for r in runs], args)

@@ -11,6 +11,9 @@ import c3d as c3dpkg
 import h5py
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from sim_trials import simulated
 
 from comfusion import Options, read_trial
@@ -20,6 +23,7 @@ from comfusion.events.derived import HIP_HEIGHT_SOURCE, LEG_LENGTH_SOURCE, deriv
 from comfusion.fusion import ComplementaryDesign
 from comfusion.fusion.auto import _paper_weights, fuse_with_weights, velocity_with_weights
 from comfusion.fusion.complementary import fuse_causal, fuse_zero_phase
+from comfusion.fusion.short_runs import run_velocity, short_run_velocity
 from comfusion.pipeline import estimate
 from comfusion.results import write_estimate
 from comfusion.results.contract import CSV_COLUMNS, events_path, strides_path
@@ -91,6 +95,52 @@ def test_the_mirror_weights_velocity_is_the_true_one_to_the_ends():
     assert error.max() < 0.01  # the ends: no velocity forced to zero by the mirror (0.126 m/s)
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    start=arrays(np.float64, 6, elements=st.floats(-2.0, 2.0)),
+    acceleration=arrays(np.float64, 2, elements=st.floats(-5.0, 5.0)),
+    line=arrays(np.float64, 4, elements=st.floats(-0.05, 0.05)),
+    n=st.integers(3, 150),
+)
+def test_a_run_velocity_is_exact_under_constant_acceleration_and_takes_kin_s_line(
+    start, acceleration, line, n
+):
+    t = np.arange(n)[:, None] / FS
+    p0, v0 = start[:2], start[2:4]
+    kin = p0 + v0 * t + 0.5 * acceleration * t**2
+    acc = np.broadcast_to(acceleration, kin.shape)
+    np.testing.assert_allclose(run_velocity(kin, acc, FS), v0 + acceleration * t, atol=1e-9)
+    # a straight line added to kin (an error acc cannot see) moves the velocity by its slope
+    moved = run_velocity(kin + line[:2] + line[2:] * t, acc, FS)
+    np.testing.assert_allclose(moved, v0 + acceleration * t + line[2:], atol=1e-9)
+
+
+@pytest.mark.parametrize("up_axis", [2, 1])
+def test_short_runs_get_the_run_velocity_horizontally_and_nothing_else_changes(up_axis):
+    n = 700
+    t = np.arange(n)[:, None] / FS
+    acceleration = np.array([0.8, -0.3, 0.5])
+    kin = [0.1, 0.2, 0.9] + np.array([1.3, 0.1, -0.2]) * t + 0.5 * acceleration * t**2
+    acc = np.broadcast_to(acceleration, kin.shape)
+    usable = np.zeros(n, bool)
+    usable[50:110] = True  # 0.6 s: shorter than 1 / f1 = 1 s
+    usable[200:600] = True  # 4 s: the filter's own
+    filtered = np.where(
+        usable[:, None], np.full((n, 3), 7.0), np.nan
+    )  # stand-in for the filter's velocity
+    up = np.eye(3)[up_axis]
+    out = short_run_velocity(filtered, kin, acc, FS, usable, up, (1.0, 1.0))
+    truth = np.array([1.3, 0.1, -0.2]) + acceleration * t
+    horizontal = [a for a in range(3) if a != up_axis]
+    np.testing.assert_allclose(out[50:110, horizontal], truth[50:110, horizontal], atol=1e-9)
+    assert (out[50:110, up_axis] == 7.0).all() and (out[200:600] == 7.0).all()
+    assert np.isnan(out[~usable]).all()
+    # a NaN crossover leaves its axis alone, a higher one makes the 0.6 s run a long one
+    assert (
+        short_run_velocity(filtered, kin, acc, FS, usable, up, (np.nan, 2.0))[usable] == 7
+    ).all()
+
+
 # ---------------------------------------------------------------------------------------------
 # the pipeline against the simulator's truth
 # ---------------------------------------------------------------------------------------------
@@ -121,6 +171,24 @@ def test_the_velocity_beats_differentiated_kin_by_half_or_more(walk):
     differentiated = np.sqrt(np.nanmean((kin - true_v)[inner] ** 2, axis=0))
     assert np.all(fused <= 0.5 * differentiated), (fused, differentiated)
     assert result.velocity_source.startswith("complementary derivative filters")
+
+
+def test_overground_the_velocity_beats_differentiated_kin_by_half_on_complete_frames():
+    """Plate strikes of 0.3-0.9 s: the short-run velocity (before it, x 0.53 and y 0.29 of
+    kin's on these seeds)."""
+    fused, kin = [], []
+    for seed in (24, 31, 32):
+        path, _ = simulated("overground-walk", 8.0, seed=seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DataWarning)
+            result = estimate(path, Options(velocity=True))
+        true_v = _truth_columns(path, ["vel_x", "vel_y", "vel_z"])[: result.n_frames]
+        keep = result.wrench_complete.copy()
+        keep[:50] = keep[-50:] = False
+        fused.append((result.velocity - true_v)[keep])
+        kin.append((np.gradient(result.kin, axis=0) * result.point_rate_hz - true_v)[keep])
+    fused_rms, kin_rms = (np.sqrt(np.mean(np.concatenate(x) ** 2, axis=0)) for x in (fused, kin))
+    assert np.all(fused_rms <= 0.5 * kin_rms), (fused_rms, kin_rms)
 
 
 def test_the_margin_of_stability_is_within_5_mm_of_the_truth_based_one(walk):

@@ -1,5 +1,5 @@
 """Small array helpers over time series (time on axis 0): runs of a mask, dilation, linear
-bridging of NaN samples, the central second difference.
+bridging of NaN samples, the central second difference, the trapezoidal integrals.
 
 Each exists once here because copies of them had drifted apart (different end rules, different
 treatment of all-NaN columns). Pure numpy; no units are assumed except where a rate is passed.
@@ -9,7 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["dilate", "interpolate_nan", "missing_rows", "runs", "second_difference"]
+__all__ = [
+    "dilate",
+    "interpolate_nan",
+    "missing_rows",
+    "runs",
+    "second_difference",
+    "trapezoid_integrals",
+]
 
 
 def runs(mask: np.ndarray, min_length: int = 1) -> list[tuple[int, int]]:
@@ -65,3 +72,13 @@ def second_difference(x: np.ndarray, fs: float) -> np.ndarray:
     out[1:-1] = (x[2:] - 2.0 * x[1:-1] + x[:-2]) * fs**2
     out[0], out[-1] = out[1], out[-2]
     return out
+
+
+def trapezoid_integrals(acc: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """The first and second integrals (n, k) of (n, k) ``acc`` sampled at ``fs`` Hz, by the
+    trapezoidal rule, both zero on the first sample (m/s and m for an acceleration in m/s²)."""
+    acc = np.asarray(acc, dtype=float)
+    start = np.zeros((1,) + acc.shape[1:])
+    velocity = np.concatenate([start, np.cumsum(0.5 * (acc[1:] + acc[:-1]), axis=0) / fs])
+    position = np.concatenate([start, np.cumsum(0.5 * (velocity[1:] + velocity[:-1]), axis=0) / fs])
+    return velocity, position

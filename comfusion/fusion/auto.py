@@ -54,6 +54,7 @@ from .crossovers import (
     effective_crossovers,
     optimal_weights,
 )
+from .short_runs import short_run_velocity
 from .spectra import ErrorSpectra, _as_mask, _as_signal, _fusion_frame, estimate_error_spectra
 
 __all__ = ["AutoFusionResult", "fuse_auto", "fuse_with_weights", "velocity_with_weights"]
@@ -339,7 +340,9 @@ def fuse_auto(
 
     ``velocity``: also the CoM velocity (n, 3) m/s from the same filters differentiated (the
     derivative filters of :func:`.complementary.fuse_zero_phase` and ``fuse_causal``, or
-    :func:`velocity_with_weights` per run); NaN outside ``usable``, where the CoM is kin's.
+    :func:`velocity_with_weights` per run); NaN outside ``usable``, where the CoM is kin's. In
+    zero-phase mode, inside usable runs shorter than 1 / f1 the horizontal velocity is
+    :func:`.short_runs.short_run_velocity`'s.
     """
     kin, acc, cp = (_as_signal(x, name) for x, name in ((kin, "kin"), (acc, "acc"), (cp, "cp")))
     _check_choices(strategy, mode)
@@ -362,6 +365,10 @@ def fuse_auto(
     else:
         parts = _fuse_runs(kin_f, acc_f, cp_f, fs, crossovers, usable, weigh, velocity)
     rate = parts.pop() @ frame if velocity else None
+    if velocity and mode == "zero-phase":
+        rate = short_run_velocity(
+            rate, kin, acc, fs, usable, frame[2], np.asarray(crossovers)[:2, 0]
+        )
     crossovers = np.array(crossovers, dtype=float)
     crossovers[2, 1] = np.nan
     if spectra is not None:

@@ -7,7 +7,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._shared.arrays import interpolate_nan, missing_rows, runs, second_difference
+from .._shared.arrays import (
+    interpolate_nan,
+    missing_rows,
+    runs,
+    second_difference,
+    trapezoid_integrals,
+)
 from .._shared.filtering import lowpass
 from ..errors import ComfusionError
 from ..options import Options
@@ -17,6 +23,11 @@ from .record import Estimate
 
 # Hand-over between fused and kinematic CoM at the edges of wrench-complete windows, s.
 HANDOVER_S = 0.25
+# The velocity's hand-over when smoothing, s: a few frames keep a step (kin's velocity error,
+# 30-50 mm/s) out of the curve; the position's 0.25 s hides a cm-size offset, which the
+# velocity does not have, and would give most of a 0.3-0.9 s plate strike to kin's velocity.
+# A causal filter starts each window with a transient: there the velocity keeps HANDOVER_S.
+VELOCITY_HANDOVER_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -116,18 +127,13 @@ def bridge_kin_gaps(
     bridged copy and the mask (n,) of the bridged frames."""
     out = np.array(kin, dtype=float)
     bridge = np.zeros(len(out), dtype=bool)
-    dt = 1.0 / fs
     for a, b in runs(missing_rows(out)):
         if a == 0 or b == len(out) or not complete[a - 1 : b + 1].all():
             continue
         segment = acc[a - 1 : b + 1]
         if not np.isfinite(segment).all():
             continue
-        velocity = np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (segment[1:] + segment[:-1]), 0)])
-        position = np.concatenate(
-            [[np.zeros(3)], np.cumsum(0.5 * (velocity[1:] + velocity[:-1]), 0)]
-        )
-        position *= dt * dt
+        position = trapezoid_integrals(segment, fs)[1]
         ramp = np.linspace(0.0, 1.0, b - a + 2)[:, None]
         line = out[a - 1] + ramp * (out[b] - out[a - 1] - position[-1])
         out[a:b] = (position + line)[1:-1]
@@ -214,7 +220,12 @@ def _fuse_complementary(inputs: FusionInputs, options: Options) -> Fused:
     result = apply(kin, acc, cp, fs, f1=f1, f2=f2, velocity=velocity)
     parts = {"kin_part": result.kin_part, "acc_part": result.acc_part, "cp_part": result.cp_part}
     crossovers = np.tile([f1, f2], (3, 1))
-    return Fused(result.com, parts, crossovers, velocity=result.velocity)
+    rate = result.velocity
+    if velocity and options.mode == "zero-phase":
+        from ..fusion.short_runs import short_run_velocity
+
+        rate = short_run_velocity(rate, kin, acc, fs, inputs.usable, inputs.up.unit, (f1, f1))
+    return Fused(result.com, parts, crossovers, velocity=rate)
 
 
 def _lab_axes_crossovers(auto, up: np.ndarray) -> np.ndarray:
@@ -228,9 +239,11 @@ def _lab_axes_crossovers(auto, up: np.ndarray) -> np.ndarray:
     return out
 
 
-def handover_weight(usable: np.ndarray, fs: float, causal: bool) -> np.ndarray:
+def handover_weight(
+    usable: np.ndarray, fs: float, causal: bool, ramp_s: float = HANDOVER_S
+) -> np.ndarray:
     """Weight (n,) of the fused estimate: 0 on frames that are not ``usable``, rising to 1 over
-    ``HANDOVER_S`` inside usable windows (raised cosine of the distance to the nearest unusable
+    ``ramp_s`` inside usable windows (raised cosine of the distance to the nearest unusable
     frame; in causal mode only the distance since the last one, which needs no future)."""
     n = len(usable)
     if usable.all():
@@ -241,7 +254,7 @@ def handover_weight(usable: np.ndarray, fs: float, causal: bool) -> np.ndarray:
     if not causal:
         next_bad = np.minimum.accumulate(np.where(~usable, index, 10**9)[::-1])[::-1]
         distance = np.minimum(distance, next_bad - index)
-    ramp = np.clip(distance / (HANDOVER_S * fs), 0.0, 1.0)
+    ramp = np.clip(distance / (ramp_s * fs), 0.0, 1.0)
     return np.where(usable, 0.5 - 0.5 * np.cos(np.pi * ramp), 0.0)
 
 
@@ -257,11 +270,13 @@ def kinematic_velocity(kin: np.ndarray, fs: float) -> np.ndarray:
 
 def hand_over_velocity(fused: Fused, inputs: FusionInputs, causal: bool) -> np.ndarray:
     """The velocity (n, 3) m/s that goes with :func:`hand_over`'s CoM: the fusion's where the
-    wrench is usable, kin's (:func:`kinematic_velocity`) where not, blended with the same
-    weights; NaN where kin is missing. The blend's own rate times (fused - kin) is left out:
-    it is the hand-over's, not the body's (on simulated overground walking it doubled the
-    lateral velocity error of the hand-over frames)."""
-    weight = handover_weight(inputs.usable, inputs.fs, causal)[:, None]
+    wrench is usable, kin's (:func:`kinematic_velocity`) where not, blended over
+    ``VELOCITY_HANDOVER_S`` (causal: ``HANDOVER_S``); NaN where kin is missing. The position
+    blend's own rate times (fused - kin) is left out: it is the hand-over's, not the body's (on
+    simulated overground walking it doubled the lateral velocity error of the hand-over
+    frames)."""
+    ramp_s = HANDOVER_S if causal else VELOCITY_HANDOVER_S
+    weight = handover_weight(inputs.usable, inputs.fs, causal, ramp_s)[:, None]
     kin_velocity = kinematic_velocity(inputs.kin, inputs.fs)
     fused_velocity = np.where(weight > 0, fused.velocity, 0.0)
     velocity = kin_velocity + weight * (fused_velocity - kin_velocity)
