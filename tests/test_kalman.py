@@ -375,6 +375,23 @@ def test_flight_frames_give_a_ballistic_estimate(method, smooth):
         assert np.all(rms((result.velocity - velocity)[late]) < 0.03)
 
 
+@pytest.mark.parametrize("smooth", [True, False])
+def test_masuya_velocity_is_on_the_frame_clock(smooth):
+    """v_k is the mean velocity over [t_k, t_k+1]: its step takes acc at t_k+1, and the
+    velocity reported at t_k is v_k - dt acc / 2. With acc at t_k it lagged half a frame to a
+    frame (17 mm/s on this 1.5 Hz, 2.7 m/s² vertical oscillation; 7.9 at half a frame)."""
+    d = synthetic(vertical_force=True, vertical_amplitude=0.03, duration=6.0)
+    velocity = run_masuya(d, smooth=smooth).velocity[:, 2]
+    w = 2 * np.pi * 1.5
+
+    def error(shift_frames: float) -> float:
+        true = 0.03 * w * np.cos(w * (d["t"] + shift_frames / d["fs"]))
+        return float(rms((velocity - true)[50:-50]))
+
+    assert error(0.0) < 0.005  # m/s
+    assert error(0.0) < 0.5 * min(error(-0.5), error(0.5))
+
+
 @pytest.mark.parametrize("method", [run_classical, run_masuya])
 def test_nan_kin_frames_are_bridged(method):
     d = synthetic(bias=np.zeros(3))

@@ -222,7 +222,10 @@ def masuya_kalman(
         smooth: run the Rauch-Tung-Striebel smoother after the filter (zero phase).
 
     Model: state ``x = [p, v]``; forward-difference time update ``x_{k+1} = A x_k + u_k`` with
-    ``A = [[I, dt I], [0, I]]``, ``u_k = [0, dt acc_k]`` (eq. 17, 22-23); measurements
+    ``A = [[I, dt I], [0, I]]``, ``u_k = [0, dt acc_k+1]`` (eq. 17, 22-23; the acceleration at
+    t_k+1 because v_k is the mean velocity over [t_k, t_k+1], so v_k+1 - v_k integrates acc
+    over [t_k + dt/2, t_k+1 + dt/2]: with acc_k the reported velocity lagged by half a frame
+    to a frame, 57 mm/s vertical RMSE on a simulated run, 8.5 mm/s now); measurements
     ``y_k = [kin, kin velocity, tau] = C_k x_k + w`` with ``C_k = [[I, 0], [0, I], [-[f_k x], 0]]``
     (eq. 18) and the measurement update of eq. 19-21 (in Joseph form, for symmetry).
 
@@ -381,7 +384,8 @@ def _masuya_process(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Time update of Masuya's filter (eq. 17, 22-23): the transition (6, 6), the process
     covariance per frame (n, 6, 6) (driven by acc where it is usable, the blind white-acceleration
-    covariance elsewhere) and the inputs (n, 6) ``[0, dt acc]`` (zero where acc is unusable)."""
+    covariance elsewhere) and the inputs (n, 6) ``[0, dt acc_k+1]`` (zero where acc is
+    unusable)."""
     n = acc.shape[0]
     eye = np.eye(3)
     transition = np.block([[eye, dt * eye], [0 * eye, eye]])
@@ -396,9 +400,14 @@ def _masuya_process(
             [np.diag(q * dt**2 / 2), np.diag(q * dt)],
         ]
     )
-    process = np.where(acc_ok[:, None, None], driven, blind)
+    # v_k is the mean velocity over [t_k, t_k+1] (eq. 17), so v_k+1 - v_k is the acceleration
+    # integral over [t_k + dt/2, t_k+1 + dt/2]: by the midpoint rule acc at t_k+1, not t_k
+    # (where acc at t_k+1 is unusable, the step is blind)
+    ahead_acc = np.concatenate([acc[1:], acc[-1:]])
+    ahead_ok = np.concatenate([acc_ok[1:], acc_ok[-1:]])
+    process = np.where(ahead_ok[:, None, None], driven, blind)
     inputs = np.zeros((n, 6))
-    inputs[:, 3:6] = np.where(acc_ok[:, None], dt * np.nan_to_num(acc), 0.0)
+    inputs[:, 3:6] = np.where(ahead_ok[:, None], dt * np.nan_to_num(ahead_acc), 0.0)
     return transition, process, inputs
 
 
