@@ -17,12 +17,13 @@ from ..plates.mass import (
     resolve_mass,
 )
 from ..plates.plausibility import fused_departure, kin_outside_markers, markers_problem
-from ..plates.signals import usable_plate_signals
+from ..plates.signals import PlateSignals, usable_plate_signals
 from ..plates.vertical import VerticalAxis
 from .calibration import KinCalibration, calibrate_kinematics
 from .fusion_step import fuse, fusion_inputs, hand_over, hand_over_velocity, kinematic_velocity
 from .kinematics_and_plates import (
     UNRELIABLE_ENDS_S,
+    ContactState,
     contact_and_mass,
     kinematic_com,
     plate_cues,
@@ -51,25 +52,15 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     notes: list[str] = list(trial.notes)
     if (missing := markers_problem(trial)) is not None:
         raise ComfusionError(missing)
-    signals, marker_up, unusable = usable_plate_signals(trial, options.zero)
-    if signals is not None and signals.left_out:
-        _warn(trial, "force plates left out: " + "; ".join(signals.left_out), notes)
-    if unusable is not None and options.require_plates:
-        raise ComfusionError(f"{unusable} (--require-plates)")
-    up = signals.up if signals is not None else (marker_up or _ASSUMED_UP)
-    body = kinematic_com(trial, options, up)
-    notes += list(body.notes)
-    if (wrong := kin_outside_markers(body.com, trial.points, trial.frame_numbers)) is not None:
-        raise ComfusionError(wrong)
+    signals, up, unusable = _plates_and_vertical(trial, options, notes)
+    body = _checked_kinematic_com(trial, options, up, notes)
     if signals is None:
         return _kinematic_only(trial, options, body, notes, up, unusable)
     if options.method != "kinematic" and (short := _too_short_to_fuse(trial)) is not None:
         return _kinematic_only(trial, options, body, notes, up, short)
     notes += list(signals.zeroing)
-    kin = body.com
-    fs = trial.point_rate_hz
     try:
-        state = contact_and_mass(trial, options, signals, kin)
+        state = contact_and_mass(trial, options, signals, body.com)
     except ComfusionError as error:  # kinematics alone needs no mass
         if options.method != "kinematic" or not error.cause.startswith("body mass unknown"):
             raise
@@ -77,19 +68,95 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     notes += list(state.notes)
     if state.conflict is not None:
         return _kinematic_only(trial, options, body, notes, up, state.conflict)
+    signals = _without_force_offset(trial, options, signals, state, body.com, notes)
+    acc, cp, calibration = _calibrated_cues(trial, options, body, signals, state, notes)
+    if options.method == "kinematic":
+        fusion = dict(com=body.com.copy(), components=None, crossovers_hz=None, velocity=None)
+    else:
+        fusion, departure = _fused_com(
+            trial, options, body, signals, state, acc, cp, calibration, notes
+        )
+        if departure is not None:
+            return _kinematic_only(trial, options, body, notes, up, departure)
+    return _estimate(
+        trial,
+        options,
+        body,
+        cp=cp,
+        acc=acc,
+        grf=signals.force,
+        moment=signals.moment,
+        cop=signals.cop,
+        contact=state.contact,
+        wrench_complete=state.complete,
+        mass_kg=state.mass_kg,
+        mass_source=state.mass_source,
+        vertical_axis=signals.up,
+        notes=tuple(notes),
+        calibration=calibration,
+        **fusion,
+    )
+
+
+def _plates_and_vertical(
+    trial: Trial, options: Options, notes: list[str]
+) -> tuple[PlateSignals | None, VerticalAxis, str | None]:
+    """The usable plate signals (None when there are none), the vertical (the plates', else the
+    markers', else +z assumed) and why the plates cannot be used (None when they can); plates
+    left out are warned about. With ``require_plates``, unusable plates are the error."""
+    signals, marker_up, unusable = usable_plate_signals(trial, options.zero)
+    if signals is not None and signals.left_out:
+        _warn(trial, "force plates left out: " + "; ".join(signals.left_out), notes)
+    if unusable is not None and options.require_plates:
+        raise ComfusionError(f"{unusable} (--require-plates)")
+    up = signals.up if signals is not None else (marker_up or _ASSUMED_UP)
+    return signals, up, unusable
+
+
+def _checked_kinematic_com(trial: Trial, options: Options, up: VerticalAxis, notes: list[str]):
+    """The body model's CoM (``comfusion.body.KinematicCoM``, m, lab frame), its notes kept; a
+    ComfusionError when it lies outside the markers (a wrong model or unit)."""
+    body = kinematic_com(trial, options, up)
+    notes += list(body.notes)
+    if (wrong := kin_outside_markers(body.com, trial.points, trial.frame_numbers)) is not None:
+        raise ComfusionError(wrong)
+    return body
+
+
+def _without_force_offset(
+    trial: Trial,
+    options: Options,
+    signals: PlateSignals,
+    state: ContactState,
+    kin: np.ndarray,
+    notes: list[str],
+) -> PlateSignals:
+    """The plate signals with a constant force offset removed when ``--zero auto`` found no
+    unloaded period to zero them on (``remove_force_offset``); unchanged otherwise."""
     if options.zero == "auto" and signals.never_unloaded:
         signals, offset_note = remove_force_offset(
-            signals, kin, state.complete, state.mass_kg, fs, state.mass_source
+            signals, kin, state.complete, state.mass_kg, trial.point_rate_hz, state.mass_source
         )
         if offset_note:
             notes.append(offset_note)
-    acc, cp = plate_cues(signals, kin, state.contact, state.mass_kg)
-    # the plates' low band: complete contact frames, not the trial's first and last 0.1 s (the
-    # resampled wrench's ends put 5 mm into the offset of a 4 s simulated walk)
-    calibrating = state.complete & state.contact
-    ends = round(UNRELIABLE_ENDS_S * fs)
-    calibrating[:ends] = False
-    calibrating[len(calibrating) - ends :] = False
+    return signals
+
+
+def _calibrated_cues(
+    trial: Trial,
+    options: Options,
+    body,
+    signals: PlateSignals,
+    state: ContactState,
+    notes: list[str],
+) -> tuple[np.ndarray, np.ndarray, KinCalibration]:
+    """The plates' cues ``acc`` (n, 3) m/s² and ``cp`` (n, 3) m (lab frame) and kin's
+    calibration on the plates' low band; where a calibration corrects kin, the cues are taken
+    again with the calibrated kin (it stands in for the plates, in flight too), and in
+    zero-phase mode cp is weighted towards stance (it looks ahead)."""
+    fs = trial.point_rate_hz
+    acc, cp = plate_cues(signals, body.com, state.contact, state.mass_kg)
+    calibrating = _calibrating_frames(state, fs)
     calibration = calibrate_kinematics(
         trial,
         options,
@@ -104,70 +171,77 @@ def estimate_trial(trial: Trial, options: Options) -> Estimate:
     if calibration.note:
         notes.append(calibration.note)
     kin_cal = calibration.kin_cal
-    if calibration.correction is not None:  # kin_cal stands in for the plates, in flight too
+    if calibration.correction is not None:
         acc, cp = plate_cues(signals, kin_cal, state.contact, state.mass_kg)
-    if options.kin_calibration != "off" and options.mode == "zero-phase":  # it looks ahead
+    if options.kin_calibration != "off" and options.mode == "zero-phase":
         from ..fusion.calibration import stance_weighted_cp
 
         cp = stance_weighted_cp(cp, kin_cal, signals.force @ signals.up.unit, calibrating, fs)
-    components = crossovers = velocity = None
-    if options.method == "kinematic":
-        com = kin.copy()
-    else:
-        inputs = fusion_inputs(
-            kin_cal,
-            acc,
-            cp,
-            state.complete,
-            state.contact,
-            signals.force,
-            signals.moment,
-            signals.up,
-            fs,
-            kin_stand_in=body.stand_in,
-        )
-        fused = fuse(inputs, options)
-        notes += list(fused.notes)
-        com = hand_over(fused.com, inputs, options.mode == "causal")
-        if fused.velocity is not None:
-            velocity = hand_over_velocity(fused, inputs, options.mode == "causal")
-        departure = fused_departure(com, kin, fs)
-        if departure is not None:
-            return _kinematic_only(trial, options, body, notes, up, departure)
-        crossovers = fused.crossovers_hz
-        if fused.components is not None and options.components:
-            missing = (inputs.kin_missing & ~inputs.usable)[:, None]
-            components = {k: np.where(missing, np.nan, v) for k, v in fused.components.items()}
-        if not inputs.usable.any():
-            notes.append("the wrench is never complete: the estimate is the kinematic CoM")
-        elif trial.duration_s < SHORT_TRIAL_S:
-            _warn(
-                trial,
-                f"the trial lasts {trial.duration_s:.2f} s, less than a gait cycle: the plates' "
-                "low band is not averaged over a stride, the fused CoM can be a few cm off",
-                notes,
-            )
-    return _estimate(
-        trial,
-        options,
-        body,
-        com=com,
-        cp=cp,
-        acc=acc,
-        grf=signals.force,
-        moment=signals.moment,
-        cop=signals.cop,
-        contact=state.contact,
-        wrench_complete=state.complete,
-        mass_kg=state.mass_kg,
-        mass_source=state.mass_source,
-        vertical_axis=signals.up,
-        components=components,
-        notes=tuple(notes),
-        crossovers_hz=crossovers,
-        calibration=calibration,
-        velocity=velocity,
+    return acc, cp, calibration
+
+
+def _calibrating_frames(state: ContactState, fs: float) -> np.ndarray:
+    """(n,) bool: the frames kin is calibrated on, the plates' low band: complete contact
+    frames, not the trial's first and last 0.1 s (the resampled wrench's ends put 5 mm into the
+    offset of a 4 s simulated walk)."""
+    calibrating = state.complete & state.contact
+    ends = round(UNRELIABLE_ENDS_S * fs)
+    calibrating[:ends] = False
+    calibrating[len(calibrating) - ends :] = False
+    return calibrating
+
+
+def _fused_com(
+    trial: Trial,
+    options: Options,
+    body,
+    signals: PlateSignals,
+    state: ContactState,
+    acc: np.ndarray,
+    cp: np.ndarray,
+    calibration: KinCalibration,
+    notes: list[str],
+) -> tuple[dict, str | None]:
+    """The Estimate fields of the fusion of the calibrated kin with ``acc`` and ``cp``: ``com``
+    (n, 3) m handed over to kin where the wrench is unusable, ``velocity`` (m/s, when asked
+    for), ``components`` (when asked for) and ``crossovers_hz``; and why the fused CoM cannot
+    be trusted (it leaves kin), None when it can."""
+    fs = trial.point_rate_hz
+    inputs = fusion_inputs(
+        calibration.kin_cal,
+        acc,
+        cp,
+        state.complete,
+        state.contact,
+        signals.force,
+        signals.moment,
+        signals.up,
+        fs,
+        kin_stand_in=body.stand_in,
     )
+    fused = fuse(inputs, options)
+    notes += list(fused.notes)
+    causal = options.mode == "causal"
+    com = hand_over(fused.com, inputs, causal)
+    velocity = None if fused.velocity is None else hand_over_velocity(fused, inputs, causal)
+    departure = fused_departure(com, body.com, fs)
+    if departure is not None:
+        return {}, departure
+    components = None
+    if fused.components is not None and options.components:
+        missing = (inputs.kin_missing & ~inputs.usable)[:, None]
+        components = {k: np.where(missing, np.nan, v) for k, v in fused.components.items()}
+    if not inputs.usable.any():
+        notes.append("the wrench is never complete: the estimate is the kinematic CoM")
+    elif trial.duration_s < SHORT_TRIAL_S:
+        _warn(
+            trial,
+            f"the trial lasts {trial.duration_s:.2f} s, less than a gait cycle: the plates' "
+            "low band is not averaged over a stride, the fused CoM can be a few cm off",
+            notes,
+        )
+    fields = {"com": com, "components": components, "crossovers_hz": fused.crossovers_hz}
+    return {**fields, "velocity": velocity}, None
 
 
 def _too_short_to_fuse(trial: Trial) -> str | None:
