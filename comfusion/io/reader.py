@@ -227,6 +227,53 @@ def read_trial(path: str | Path, *, read_plates: bool = True) -> Trial:
 
 
 def _read_trial(path: Path, read_plates: bool) -> Trial:
+    """:func:`read_trial` without the file's name in its errors: the layout checked, the file
+    parsed, then its markers, analog layout, plates and subject converted (SI, lab frame)."""
+    layout = _checked_layout(path)
+    notes: list[str] = []
+    c3d, native = _read_c3d(path)
+    if native:
+        notes.append(f"ezc3d: {native}")
+    params = c3d["parameters"]
+    point_rate = first_number(params, "POINT", "RATE") or layout.point_rate_hz
+    if not point_rate or point_rate <= 0 or not math.isfinite(point_rate):
+        raise ComfusionError(f"invalid point rate {point_rate!r} Hz")
+    raw_points = np.asarray(c3d["data"]["points"])
+    n_frames = raw_points.shape[2]
+    _check_frames_read(n_frames, layout)
+    labels, points, length_scale = _marker_points(c3d, raw_points, point_rate, notes)
+    analogs = np.asarray(c3d["data"]["analogs"])[0]  # (n_channels, n_samples), scaled by ezc3d
+    n_channels, n_samples = analogs.shape
+    samples_per_frame = n_samples // n_frames if n_frames else 0
+    plate_error = _analog_layout_problem(params, layout, point_rate, n_channels, samples_per_frame)
+    plates: tuple[ForcePlate, ...] = ()
+    if read_plates and plate_error is None:
+        plates, plate_error = _plates(params, analogs, length_scale, notes)
+    subject = subject_info(params, length_scale, path.stem)
+    for note in notes:
+        warnings.warn(f"{path}: {note}", DataWarning, stacklevel=3)
+    return Trial(
+        path=path,
+        point_rate_hz=float(point_rate),
+        analog_rate_hz=float(point_rate * samples_per_frame),
+        first_frame=int(c3d["header"]["points"]["first_frame"]) + 1,
+        labels=labels,
+        points=points,
+        plates=plates,
+        plate_error=plate_error,
+        n_analog_samples=int(n_samples),
+        analog_labels=tuple(strings(params, "ANALOG", "LABELS")[:n_channels]),
+        subject=subject,
+        manufacturer=_manufacturer_field(params, "COMPANY"),
+        software=_manufacturer_field(params, "SOFTWARE"),
+        notes=tuple(notes),
+        events=file_events(params, c3d["header"]),
+    )
+
+
+def _checked_layout(path: Path):
+    """The file's layout (:func:`.layout.check_c3d_layout`) once it is known to be a file with
+    frames, all of which it holds; ComfusionError otherwise."""
     if not path.exists():
         raise ComfusionError("no such file")
     if path.is_dir():
@@ -240,18 +287,14 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
             f"truncated C3D file: it declares {declared} frames, its {layout.file_size} "
             f"bytes hold {layout.frames_in_file()}"
         )
-    notes: list[str] = []
-    c3d, native = _read_c3d(path)
-    if native:
-        notes.append(f"ezc3d: {native}")
-    params = c3d["parameters"]
-    point_rate = first_number(params, "POINT", "RATE") or layout.point_rate_hz
-    if not point_rate or point_rate <= 0 or not math.isfinite(point_rate):
-        raise ComfusionError(f"invalid point rate {point_rate!r} Hz")
-    raw_points = np.asarray(c3d["data"]["points"])
-    n_points, n_frames = raw_points.shape[1], raw_points.shape[2]
+    return layout
+
+
+def _check_frames_read(n_frames: int, layout) -> None:
+    """ComfusionError when ezc3d read no frame, or fewer than the header declares."""
     if n_frames == 0:
         raise ComfusionError("the trial has zero frames")
+    declared = layout.declared_frames
     if declared is not None and layout.bytes_per_frame and n_frames < declared - 1:
         # ezc3d stops at the end of the file: fewer frames than declared means another stride
         raise ComfusionError(
@@ -259,9 +302,17 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
             "declares (the data section is not laid out as the header says)"
         )
 
+
+def _marker_points(
+    c3d, raw_points: np.ndarray, point_rate: float, notes: list[str]
+) -> tuple[tuple[str, ...], np.ndarray, float]:
+    """The positional points' labels, their samples (n_frames, k, 3) in m with gaps and spikes
+    as NaN, and the length scale (m per file unit; POINT:UNITS, corrected when the markers
+    plainly make a body in another unit). Model outputs (angles, forces, ...) are left out."""
+    params = c3d["parameters"]
     unit = _point_unit(params)
     length_scale = LENGTH_UNITS[unit] if unit else LENGTH_UNITS["mm"]
-    labels = point_labels(params, n_points)
+    labels = point_labels(params, raw_points.shape[1])
     non_positional = set()
     for group in _NON_POSITION_GROUPS:
         non_positional.update(strings(params, "POINT", group))
@@ -280,14 +331,16 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
     elif unit is None:
         named = [u.lower() for u in strings(params, "POINT", "UNITS")[:1] if u] or ["(missing)"]
         notes.append(f"POINT:UNITS {named[0]!r} is not a length unit we know; assumed mm")
+    return tuple(labels[i] for i in keep), points, length_scale
 
-    analogs = np.asarray(c3d["data"]["analogs"])[0]  # (n_channels, n_samples), scaled by ezc3d
-    n_channels, n_samples = analogs.shape
-    analog_labels = tuple(strings(params, "ANALOG", "LABELS")[:n_channels])
-    samples_per_frame = n_samples // n_frames if n_frames else 0
-    analog_rate = point_rate * samples_per_frame
+
+def _analog_layout_problem(
+    params: dict, layout, point_rate: float, n_channels: int, samples_per_frame: int
+) -> str | None:
+    """Why the analog samples cannot be placed in time (ANALOG:RATE / POINT:RATE disagrees with
+    the samples per frame read or stored), None when they can; a ComfusionError when ezc3d read
+    the frames with the wrong stride (every frame after the first misread)."""
     analog_rate_param = first_number(params, "ANALOG", "RATE")
-    plate_error = None
     if layout.analog_per_frame and samples_per_frame != layout.analog_samples_per_frame:
         # ezc3d steps through the data section with ANALOG:RATE / POINT:RATE samples per frame;
         # when that disagrees with the header, every frame after the first is misread.
@@ -303,45 +356,34 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
         if layout.analog_samples_per_frame != samples_per_frame or not math.isclose(
             declared_ratio, samples_per_frame, rel_tol=1e-6
         ):
-            plate_error = (
+            return (
                 f"analog layout is inconsistent: ANALOG:RATE {analog_rate_param:g} Hz over "
                 f"POINT:RATE {point_rate:g} Hz is {declared_ratio:g} samples per frame, the header "
                 f"stores {layout.analog_samples_per_frame} and {samples_per_frame} were read; the "
                 "analog samples cannot be placed in time"
             )
-    has_plates = (first_number(params, "FORCE_PLATFORM", "USED") or 0) > 0
-    plates: tuple[ForcePlate, ...] = ()
-    if read_plates and has_plates and plate_error is None:
-        plate_error = plate_problem(params, n_channels)
-        if plate_error is None:
-            if not np.all(np.isfinite(analogs)):
-                notes.append(
-                    "analog channels hold NaN or infinite samples; they are treated as gaps"
-                )
-            plates = plates_from_parameters(params, analogs, length_scale, notes)
-    subject = subject_info(params, length_scale, path.stem)
-    manufacturer = strings(params, "MANUFACTURER", "COMPANY") or strings(
-        params, "MANUFACTURER", "Company"
+    return None
+
+
+def _plates(
+    params: dict, analogs: np.ndarray, length_scale: float, notes: list[str]
+) -> tuple[tuple[ForcePlate, ...], str | None]:
+    """The force plates of FORCE_PLATFORM (SI, lab frame; ``analogs`` (n_channels, n_samples)
+    scaled) and why their description cannot be used (None when it can, or there are none)."""
+    if not (first_number(params, "FORCE_PLATFORM", "USED") or 0) > 0:
+        return (), None
+    problem = plate_problem(params, len(analogs))
+    if problem is not None:
+        return (), problem
+    if not np.all(np.isfinite(analogs)):
+        notes.append("analog channels hold NaN or infinite samples; they are treated as gaps")
+    return plates_from_parameters(params, analogs, length_scale, notes), None
+
+
+def _manufacturer_field(params: dict, name: str) -> str | None:
+    """MANUFACTURER:<name> (upper case, or capitalised as some systems write it): its first
+    string, None when absent."""
+    found = strings(params, "MANUFACTURER", name) or strings(
+        params, "MANUFACTURER", name.capitalize()
     )
-    software = strings(params, "MANUFACTURER", "SOFTWARE") or strings(
-        params, "MANUFACTURER", "Software"
-    )
-    for note in notes:
-        warnings.warn(f"{path}: {note}", DataWarning, stacklevel=3)
-    return Trial(
-        path=path,
-        point_rate_hz=float(point_rate),
-        analog_rate_hz=float(analog_rate),
-        first_frame=int(c3d["header"]["points"]["first_frame"]) + 1,
-        labels=tuple(labels[i] for i in keep),
-        points=points,
-        plates=plates,
-        plate_error=plate_error,
-        n_analog_samples=int(n_samples),
-        analog_labels=analog_labels,
-        subject=subject,
-        manufacturer=manufacturer[0] if manufacturer else None,
-        software=software[0] if software else None,
-        notes=tuple(notes),
-        events=file_events(params, c3d["header"]),
-    )
+    return found[0] if found else None
