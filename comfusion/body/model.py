@@ -43,7 +43,7 @@ import numpy as np
 
 from comfusion._shared.arrays import missing_rows, runs
 from comfusion.body.gaps import GapRecord, fill_gaps
-from comfusion.body.joints import HEAD_VERTEX_RATIO, joint_centres
+from comfusion.body.joints import joint_centres
 from comfusion.body.labels import LabelIndex
 from comfusion.body.markersets import (
     LANDMARK_SEGMENT,
@@ -53,12 +53,11 @@ from comfusion.body.markersets import (
     load_markerset,
 )
 from comfusion.body.measurements import MeasurementUnit, measurement_units, subject_dimensions
+from comfusion.body.model_notes import setup_notes
 from comfusion.body.reconstruction import Reconstruction, reconstruct_landmarks, segment_stand_ins
 from comfusion.body.sanity import check_kinematics
 from comfusion.body.segments import (
-    TOE_FOOT_FRACTION,
     SegmentGeometry,
-    hat_parameters,
     segment_com,
     segment_geometry,
     segment_mass_fractions,
@@ -145,25 +144,11 @@ def compute_kinematic_com(
     (:mod:`comfusion.body.sanity`). Units: m, lab frame of the file.
     """
     tab = load_table(table, sex)  # the one load of the table: every step below is given it
-    seen = ~np.all(np.isnan(trial.points[:, :, 0]), axis=0)
-    ms = detect_markerset(trial.labels, seen) if markerset is None else load_markerset(markerset)
-    hip = ms.hip[0] if hip is None else hip
-    _check_options(ms, hip, max_gap_frames, mass_kg)
-    plan = ms.plan(trial.labels, seen)
-    if not isinstance(plan, Plan):
-        raise ComfusionError(
-            f"marker set {ms.name!r} needs markers this trial lacks: {'; '.join(plan.missing)}"
-        ).with_path(trial.path)
-
+    ms, hip, plan, seen = _markerset_plan(trial, markerset, hip, max_gap_frames, mass_kg)
     index = LabelIndex(trial.labels, seen)
     gap_fraction = np.isnan(trial.points[:, :, 0]).mean(axis=0)
     sources = _resolve(index, plan.landmarks, gap_fraction)
-    filled, gaps = _filled_markers(trial, sources, max_gap_frames)
-    landmarks = {
-        landmark: np.mean([filled[i] for i in indices], axis=0)
-        for landmark, indices in sources.items()
-    }
-    interpolated = np.any([missing_rows(trial.points[:, i]) for i in filled], axis=0)
+    landmarks, gaps, interpolated = _measured_landmarks(trial, sources, max_gap_frames)
     landmarks, points, dims, decisions, rule_notes, rebuilt = _reconstructed_centres(
         trial, landmarks, plan, hip, tab.sex
     )
@@ -171,35 +156,15 @@ def compute_kinematic_com(
         points, tab, model=plan.model, hat=plan.hat, marker_radius_m=dims.radius, vertical=vertical
     )
     names = tuple(geometry)
-    per_segment = np.stack([segment_com(geometry[name], tab) for name in names], axis=1)
-    per_segment, stand_in = segment_stand_ins(
-        per_segment,
-        names,
-        np.stack([geometry[name].origin for name in names], axis=1),
-        np.stack([geometry[name].axes for name in names], axis=1),
-        _segment_markers(landmarks, names),
-    )
+    per_segment, stand_in = _segment_coms(geometry, landmarks, tab)
     fractions = segment_mass_fractions(names, tab)
-    com = whole_body_com(per_segment, fractions)
-    valid = np.isfinite(com).all(axis=1)
-    com[~valid] = np.nan
     # The landmarks no rule needs are looked at by the sanity rules only.
-    extra = {
-        landmark: np.mean([trial.points[:, i] for i in indices], axis=0)
-        for landmark, indices in _resolve(index, plan.checks, gap_fraction).items()
-    }
-    sanity = check_kinematics(
-        {**extra, **points}, geometry, per_segment, com, tab, fractions,
-        first_frame=trial.first_frame, path=trial.path,
-    )  # fmt: skip
-    valid &= ~sanity.bad
-    com[~valid] = np.nan
+    checked = _centroids(_resolve(index, plan.checks, gap_fraction), _by_point(trial))
+    com, valid, sanity = _checked_com(
+        trial, {**checked, **points}, geometry, per_segment, tab, fractions
+    )
 
-    notes = [f"marker set {ms.name}: {ms.description}", f"table: {tab.citation}"]
-    notes += [line for line in plan.fallbacks if not line.startswith(("HAT", "model"))]
-    notes += _unit_notes(decisions)
-    notes += dims.notes + rule_notes
-    notes += _model_notes(tab, plan, sex)
+    notes = setup_notes(ms, tab, plan, sex, decisions, dims.notes + rule_notes)
     notes += _gap_notes(trial, gaps, max_gap_frames, rebuilt, ~valid)
     notes += _stand_in_notes(trial, names, stand_in, ~valid)
     issued = _warn(trial, plan, decisions, sanity.warnings)
@@ -231,6 +196,96 @@ def compute_kinematic_com(
     )
 
 
+def _markerset_plan(
+    trial: Trial,
+    markerset: str | Path | MarkerSet | None,
+    hip: str | None,
+    max_gap_frames: int,
+    mass_kg: float | None,
+) -> tuple[MarkerSet, str, Plan, np.ndarray]:
+    """The marker set (given, else detected), the hip rule (given, else the set's first), the
+    set's plan for the trial's labels, and which points are ever seen ((k,) bool).
+    ComfusionError for an invalid option or a set that needs markers the trial lacks."""
+    seen = ~np.all(np.isnan(trial.points[:, :, 0]), axis=0)
+    ms = detect_markerset(trial.labels, seen) if markerset is None else load_markerset(markerset)
+    hip = ms.hip[0] if hip is None else hip
+    _check_options(ms, hip, max_gap_frames, mass_kg)
+    plan = ms.plan(trial.labels, seen)
+    if not isinstance(plan, Plan):
+        raise ComfusionError(
+            f"marker set {ms.name!r} needs markers this trial lacks: {'; '.join(plan.missing)}"
+        ).with_path(trial.path)
+    return ms, hip, plan, seen
+
+
+def _by_point(trial: Trial) -> np.ndarray:
+    """The trial's points indexed by point first: (k, n, 3) m, a view."""
+    return np.moveaxis(trial.points, 1, 0)
+
+
+def _centroids(
+    sources: Mapping[str, tuple[int, ...]], trajectories: Mapping[int, np.ndarray] | np.ndarray
+) -> dict[str, np.ndarray]:
+    """Each landmark's trajectory (n, 3) m: the mean of its markers' ``trajectories[i]``
+    (by trial point index)."""
+    return {
+        landmark: np.mean([trajectories[i] for i in indices], axis=0)
+        for landmark, indices in sources.items()
+    }
+
+
+def _measured_landmarks(
+    trial: Trial, sources: Mapping[str, tuple[int, ...]], max_gap_frames: int
+) -> tuple[dict[str, np.ndarray], list[GapRecord], np.ndarray]:
+    """The landmarks (n, 3) m from their markers with the short gaps filled, every run of
+    missing samples, and the frames ((n,) bool) where a used marker was not measured."""
+    filled, gaps = _filled_markers(trial, sources, max_gap_frames)
+    interpolated = np.any([missing_rows(trial.points[:, i]) for i in filled], axis=0)
+    return _centroids(sources, filled), gaps, interpolated
+
+
+def _segment_coms(
+    geometry: Mapping[str, SegmentGeometry],
+    landmarks: Mapping[str, np.ndarray],
+    tab: AnthropometricTable,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each segment's CoM (n, S, 3) m, lab frame, a neighbour standing in where a segment
+    cannot be built (:func:`.reconstruction.segment_stand_ins`), and where one did ((n, S)
+    bool)."""
+    names = tuple(geometry)
+    per_segment = np.stack([segment_com(geometry[name], tab) for name in names], axis=1)
+    return segment_stand_ins(
+        per_segment,
+        names,
+        np.stack([geometry[name].origin for name in names], axis=1),
+        np.stack([geometry[name].axes for name in names], axis=1),
+        _segment_markers(landmarks, names),
+    )
+
+
+def _checked_com(
+    trial: Trial,
+    points: Mapping[str, np.ndarray],
+    geometry: Mapping[str, SegmentGeometry],
+    per_segment: np.ndarray,
+    tab: AnthropometricTable,
+    fractions: np.ndarray,
+):
+    """The whole-body CoM (n, 3) m, lab frame, NaN where a segment is missing or the sanity
+    rules (:mod:`.sanity`, on the landmarks and joint centres ``points``) fail; the frames
+    where it is valid ((n,) bool) and the sanity result."""
+    com = whole_body_com(per_segment, fractions)
+    valid = np.isfinite(com).all(axis=1)
+    com[~valid] = np.nan
+    sanity = check_kinematics(
+        points, geometry, per_segment, com, tab, fractions,
+        first_frame=trial.first_frame, path=trial.path,
+    )  # fmt: skip
+    valid &= ~sanity.bad
+    com[~valid] = np.nan
+    return com, valid, sanity
+
+
 def trial_measurements(
     trial: Trial, markerset: str | Path | MarkerSet | None = None
 ) -> tuple[dict[str, float], list[MeasurementUnit], Plan | None]:
@@ -249,10 +304,7 @@ def trial_measurements(
     if not isinstance(plan, Plan):
         measurements, decisions = measurement_units(trial.subject)
         return measurements, decisions, None
-    landmarks = {
-        landmark: np.mean([trial.points[:, i] for i in indices], axis=0)
-        for landmark, indices in _resolve_markers(trial, plan, seen).items()
-    }
+    landmarks = _centroids(_resolve_markers(trial, plan, seen), _by_point(trial))
     measurements, decisions = measurement_units(trial.subject, landmarks)
     return measurements, decisions, plan
 
@@ -300,20 +352,6 @@ def _reconstructed_centres(
         rebuilt = [r for r in rebuilt if r.landmark not in retried or not r.refused]
         rebuilt += [r for r in second if r.landmark in retried]
     return landmarks, points, dims, decisions, rule_notes, rebuilt
-
-
-def _unit_notes(decisions: list[MeasurementUnit]) -> list[str]:
-    """One note when a subject measurement is not in Vicon's mm or is not used; none for the
-    unremarkable case (every length in mm, plausible); ``inspect`` lists every decision."""
-    unusual = [d for d in decisions if d.unit != "mm"]
-    if not unusual:
-        return []
-    shown = "; ".join(
-        f"{d.name} {d.written:g} read as {d.unit}" if d.unit else f"{d.name} {d.written:g} not used"
-        for d in unusual[:6]
-    )
-    more = f" and {len(unusual) - 6} more" if len(unusual) > 6 else ""
-    return [f"subject measurements, units decided against the markers: {shown}{more}"]
 
 
 def _warn(
@@ -473,71 +511,3 @@ def _resolve(
         )
         for landmark, alternative in landmarks.items()
     }
-
-
-def _model_notes(tab: AnthropometricTable, plan: Plan, sex: str) -> list[str]:
-    """The rules and approximations of the plan's model with this table."""
-    notes = []
-    if tab.name == "dumas" or plan.model != "full":
-        notes.append(
-            "lumbar joint centre: Dumas & Wojtusch 2018 regression on the pelvic width "
-            f"({sex}); knee {_sided(plan, 'knee')}, ankle {_sided(plan, 'ankle')} rule"
-        )
-    if plan.model == "full":
-        notes.append(
-            f"cervical joint centre: Dumas et al. 2007 regression from C7 and CLAV ({sex}); "
-            "shoulder, elbow, wrist and hand centres: Plug-in Gait rules" + _arm_rules(plan)
-        )
-        if tab.name == "dumas":
-            notes.append(
-                "Dumas endpoints from Plug-in Gait markers: head vertex = head-marker centroid "
-                f"+ {HEAD_VERTEX_RATIO} x front-back head-marker distance up the head axis; "
-                "SUP = CLAV on the skin; MIDMH25 = Plug-in Gait hand centre; MIDMH15 = TOE; "
-                "foot X axis along HEE->TOE"
-            )
-        else:
-            notes.append(
-                "de Leva endpoints from Plug-in Gait markers: head & neck by the alternative "
-                "VERT-CERV row (no marker near the gonion); VERT = head-marker centroid + "
-                f"{HEAD_VERTEX_RATIO} x front-back head-marker distance; SUPR = CLAV and CERV = "
-                "C7 on the skin; MET3 = Plug-in Gait hand centre; LMAL = ANK on the skin; "
-                f"HEEL = HEE on the skin; TTIP extrapolated with TOE at {TOE_FOOT_FRACTION} of "
-                "the foot length"
-            )
-    else:
-        params = hat_parameters(tab)
-        placement = {
-            "shoulders": "axis and size from the origin to the mid-shoulder markers",
-            "thorax": "axis and size from the origin to the midpoint of C7 and CLAV",
-            "pelvis": "kept upright along the lab vertical, sized by thigh + shank length",
-        }[plan.hat]
-        reduced = (
-            "; the trial has no head or arm markers for the set's full model"
-            if plan.markerset.model == "full"
-            else ""
-        )
-        notes.append(
-            f"HAT: head, arms and trunk as ONE rigid segment ({100 * params.mass_fraction:.1f} % "
-            f"of body mass) in a neutral posture, origin {params.origin}, {placement}; arm swing "
-            "and trunk/head motion relative to it are ignored, which adds about 1-3 cm of "
-            "whole-body CoM error in walking (more with large arm or trunk motion, or trunk "
-            f"proportions unlike the table's adults){reduced}"
-        )
-    return notes
-
-
-def _sided(plan: Plan, joint: str) -> str:
-    """``chord`` or ``midpoint (left), chord (right)`` when the sides differ."""
-    left, right = plan.rule(joint, "L"), plan.rule(joint, "R")
-    return left if left == right else f"{left} (left), {right} (right)"
-
-
-def _arm_rules(plan: Plan) -> str:
-    """The non-Plug-in Gait arm rules used, as a clause (empty for Plug-in Gait throughout)."""
-    default = {"elbow": "chord", "wrist": "bar", "hand": "chord"}
-    other = [
-        f"{joint} {_sided(plan, joint)}"
-        for joint in default
-        if {plan.rule(joint, "L"), plan.rule(joint, "R")} != {default[joint]}
-    ]
-    return f" except {', '.join(other)}" if other else ""
