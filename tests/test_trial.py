@@ -67,6 +67,32 @@ def test_subject_metadata_and_measurements_in_si(tmp_path):
     assert read_trial(write_c3d(tmp_path / "none.c3d")).subject.body_mass_kg is None
 
 
+@pytest.mark.parametrize(
+    ("extra", "expected"),
+    [
+        (
+            {
+                ("PROCESSING", "Creation date"): ["2020-05-13"],
+                ("PROCESSING", "Creation time"): ["11:57:07"],
+            },
+            ("2020-05-13 11:57:07", "PROCESSING:Creation date"),
+        ),
+        ({("TRIAL", "DATE"): ["2021/7/4"]}, ("2021-07-04", "TRIAL:DATE")),
+        (
+            {("TRIAL", "DATE"): ["25.12.2019"], ("TRIAL", "TIME"): ["9:05"]},
+            ("2019-12-25 09:05:00", "TRIAL:DATE"),
+        ),
+        ({("TRIAL", "DATE"): ["03/04/2021"]}, (None, None)),  # March or April: not taken
+        ({("TRIAL", "DATE"): ["2021-02-30"]}, (None, None)),  # no such day
+        ({("TRIAL", "DATE"): ["yesterday"]}, (None, None)),
+        ({}, (None, None)),
+    ],
+)
+def test_the_session_date_is_the_files_when_unambiguous(tmp_path, extra, expected):
+    trial = read_trial(write_c3d(tmp_path / "dated.c3d", extra=extra))
+    assert (trial.session_date, trial.session_date_source) == expected
+
+
 def test_model_outputs_that_are_not_positions_are_left_out(tmp_path):
     points = np.tile([1.0, 2.0, 3.0], (4, 2, 1))
     path = write_c3d(
@@ -388,6 +414,24 @@ def test_real_vicon_metadata():
     assert trial.first_frame == 286 and trial.n_frames == 197
     assert "CentreOfMass" in trial.labels and "LKneeAngles" not in trial.labels
     assert trial.subject.measurements["LKneeWidth"] == pytest.approx(0.102)
+    assert trial.session_date is None  # this Nexus export records no creation date
+
+
+def test_a_real_trial_s_creation_date_reaches_the_provenance():
+    from comfusion import Options, estimate
+    from comfusion.results.provenance import provenance
+
+    path = shared_file("qtm_cgm2_gait_type5_raw.c3d")
+    trial = read_trial(path)
+    assert (trial.session_date, trial.session_date_source) == (
+        "2020-05-13 11:57:07",
+        "PROCESSING:Creation date",
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        record = provenance(estimate(trial, Options(method="kinematic")))
+    assert record["session_date"] == "2020-05-13 11:57:07"
+    assert record["session_date_source"] == "PROCESSING:Creation date"
 
 
 def test_a_marker_sample_that_jumps_away_and_back_is_a_gap(tmp_path):

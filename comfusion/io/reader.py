@@ -24,6 +24,7 @@ from .events import file_events
 from .layout import check_c3d_layout
 from .parameters import first_number, point_labels, strings
 from .plate_parameters import plate_problem, plates_from_parameters
+from .session import session_date
 from .subject import subject_info
 from .trial import ForcePlate, Trial
 from .units import LENGTH_UNITS
@@ -326,6 +327,7 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
     software = strings(params, "MANUFACTURER", "SOFTWARE") or strings(
         params, "MANUFACTURER", "Software"
     )
+    date, date_source = session_date(params)
     for note in notes:
         warnings.warn(f"{path}: {note}", DataWarning, stacklevel=3)
     return Trial(
@@ -344,4 +346,6 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
         software=software[0] if software else None,
         notes=tuple(notes),
         events=file_events(params, c3d["header"]),
+        session_date=date,
+        session_date_source=date_source,
     )

@@ -87,6 +87,8 @@ class Trial:
     software: str | None = None
     notes: tuple[str, ...] = ()  # what the reader had to work around
     events: tuple[FileEvent, ...] = ()  # the file's EVENT section (or header events)
+    session_date: str | None = None  # capture date "YYYY-MM-DD[ HH:MM:SS]" as the file records it
+    session_date_source: str | None = None  # the parameter it came from, e.g. PROCESSING:...
 
     @property
     def n_frames(self) -> int:

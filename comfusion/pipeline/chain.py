@@ -237,6 +237,8 @@ def _estimate(
     fields["events"] = _events(trial, notes)
     fields["file_events"] = len(trial.events)
     fields["subject"] = trial.subject.name or None
+    fields["session_date"] = trial.session_date
+    fields["session_date_source"] = trial.session_date_source
     if options.wants_velocity:
         fields.update(_velocity_fields(trial, options, fields))
     if options.balance:

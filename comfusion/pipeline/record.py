@@ -50,6 +50,8 @@ class Estimate:
     kin_learnt: KinOffset | None = None  # the offset this trial's own plates gave
     calibration_subject: dict | None = None  # who and which model the calibration is of
     subject: str | None = None  # the trial's subject name (SUBJECTS:NAMES), when it has one
+    session_date: str | None = None  # the capture date the file records (comfusion.io.session)
+    session_date_source: str | None = None  # the parameter it came from
     reconstructed: np.ndarray | None = None  # (n,) bool, frames holding markers not measured
     reconstruction: dict | None = None  # counts: see reconstruction_counts
     events: tuple = ()  # GaitEvents (comfusion.events): the file's, else detected

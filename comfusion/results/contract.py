@@ -127,6 +127,8 @@ _DECIDED_KEYS = (
     "balance_leg_length_m",
     "balance_leg_length_source",
     "subject",
+    "session_date",
+    "session_date_source",
 )
 _SETTING_KEYS = tuple(
     info.record

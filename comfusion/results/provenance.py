@@ -68,6 +68,8 @@ def provenance(estimate: Estimate, fingerprint: str | None = None) -> dict:
         "balance_leg_length_m": estimate.leg_length_m,
         "balance_leg_length_source": estimate.leg_length_source,
         "subject": estimate.subject,
+        "session_date": estimate.session_date,
+        "session_date_source": estimate.session_date_source,
         "units": {
             "position": UNITS["com"],
             "acceleration": UNITS["acc"],
