@@ -24,6 +24,7 @@ from .events import file_events
 from .layout import check_c3d_layout
 from .parameters import first_number, point_labels, strings
 from .plate_parameters import plate_problem, plates_from_parameters
+from .session import session_date
 from .subject import subject_info
 from .trial import ForcePlate, Trial
 from .units import LENGTH_UNITS
@@ -250,6 +251,7 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
     if read_plates and plate_error is None:
         plates, plate_error = _plates(params, analogs, length_scale, notes)
     subject = subject_info(params, length_scale, path.stem)
+    date, date_source = session_date(params)
     for note in notes:
         warnings.warn(f"{path}: {note}", DataWarning, stacklevel=3)
     return Trial(
@@ -268,6 +270,8 @@ def _read_trial(path: Path, read_plates: bool) -> Trial:
         software=_manufacturer_field(params, "SOFTWARE"),
         notes=tuple(notes),
         events=file_events(params, c3d["header"]),
+        session_date=date,
+        session_date_source=date_source,
     )
 
 
