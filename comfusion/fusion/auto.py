@@ -344,13 +344,7 @@ def fuse_auto(
     zero-phase mode, inside usable runs shorter than 1 / f1 the horizontal velocity is
     :func:`.short_runs.short_run_velocity`'s.
     """
-    kin, acc, cp = (_as_signal(x, name) for x, name in ((kin, "kin"), (acc, "acc"), (cp, "cp")))
-    _check_choices(strategy, mode)
-    n = kin.shape[0]
-    usable = _as_mask(usable, n)
-    for name, x in (("kin", kin), ("acc", acc), ("cp", cp)):
-        if not np.all(np.isfinite(x)):
-            raise ComfusionError(f"{name} has NaN/inf values: fill gaps before fusing")
+    kin, acc, cp, usable = _checked_inputs(kin, acc, cp, usable, strategy, mode)
     frame, labels = _fusion_frame(np.asarray(up, dtype=float))
     notes: list[str] = []
     spectra = None
@@ -376,14 +370,10 @@ def fuse_auto(
     kin_part, acc_part, cp_part = (p @ frame for p in parts)
     estimate = None
     if bias:
-        com = kin_part + acc_part + cp_part
-        estimate = estimate_vertical_bias(com, kin, acc, cp, fs, usable, up, contact)
-        if estimate.applied_m != 0.0:
-            kin_part = kin_part - np.where(usable[:, None], estimate.applied_m * frame[2], 0.0)
-            notes.append(
-                f"vertical bias {1000 * estimate.value_m:+.1f} ± "
-                f"{1000 * estimate.standard_error_m:.1f} mm removed"
-            )
+        estimate = estimate_vertical_bias(
+            kin_part + acc_part + cp_part, kin, acc, cp, fs, usable, up, contact
+        )
+        kin_part = _without_vertical_bias(kin_part, estimate, usable, frame[2], notes)
     return AutoFusionResult(
         com=kin_part + acc_part + cp_part,
         kin_part=kin_part,
@@ -399,6 +389,36 @@ def fuse_auto(
         notes=tuple(notes),
         velocity=rate,
     )
+
+
+def _checked_inputs(kin, acc, cp, usable, strategy: str, mode: str):
+    """``kin``, ``acc``, ``cp`` as (n, 3) float arrays and ``usable`` as (n,) bool (default all);
+    ComfusionError for an unknown strategy or mode, or a signal with NaN/inf."""
+    kin, acc, cp = (_as_signal(x, name) for x, name in ((kin, "kin"), (acc, "acc"), (cp, "cp")))
+    _check_choices(strategy, mode)
+    usable = _as_mask(usable, kin.shape[0])
+    for name, x in (("kin", kin), ("acc", acc), ("cp", cp)):
+        if not np.all(np.isfinite(x)):
+            raise ComfusionError(f"{name} has NaN/inf values: fill gaps before fusing")
+    return kin, acc, cp, usable
+
+
+def _without_vertical_bias(
+    kin_part: np.ndarray,
+    estimate: VerticalBias,
+    usable: np.ndarray,
+    vertical: np.ndarray,
+    notes: list[str],
+) -> np.ndarray:
+    """The kin part (n, 3) m, lab frame, less the applied vertical bias on the usable frames
+    (unchanged where none is applied: not significant or not plausible), with a note."""
+    if estimate.applied_m == 0.0:
+        return kin_part
+    notes.append(
+        f"vertical bias {1000 * estimate.value_m:+.1f} ± "
+        f"{1000 * estimate.standard_error_m:.1f} mm removed"
+    )
+    return kin_part - np.where(usable[:, None], estimate.applied_m * vertical, 0.0)
 
 
 def _crossover_note(chosen: str, labels: tuple[str, ...], crossovers: np.ndarray) -> str:
