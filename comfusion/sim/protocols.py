@@ -57,6 +57,104 @@ def _sided(pairs: list[tuple[str, str]]) -> list[tuple[str, str]]:
     return out
 
 
+# (label, site) per protocol other than Plug-in Gait and CGM2 (which extend MARKERS), in the
+# file's order; see the module docstring for each protocol's source.
+_PROTOCOL_TABLES: dict[str, list[tuple[str, str]]] = {
+    "davis": [("sacrum", "SACR"), ("c7", "C7")]
+    + _sided(
+        [
+            ("{s} asis", "{S}ASI"),
+            ("{s} thigh", "{S}GTR"),
+            ("{s} bar 1", "{S}THI"),
+            ("{s} knee 1", "{S}KNE"),
+            ("{s} knee 2", "{S}FIB"),
+            ("{s} bar 2", "{S}TIB"),
+            ("{s} mall", "{S}ANK"),
+            ("{s} met", "{S}MT5"),
+            ("{s} heel", "{S}HEE"),
+            ("{s} should", "{S}SHO"),
+        ]
+    ),
+    "ior": [("SNJ", "CLAV"), ("SXS", "STRN"), ("CV7", "C7"), ("TV8", "T8"), ("R_SCAP", "RBAK")]
+    + _sided(
+        [
+            ("{S}_IAS", "{S}ASI"),
+            ("{S}_IPS", "{S}PSI"),
+            ("{S}_HDF", "{S}FHD"),
+            ("{S}_HDB", "{S}BHD"),
+            ("{S}_SAJ", "{S}SHO"),
+            ("{S}_HLE", "{S}ELB"),
+            ("{S}_HME", "{S}ELM"),
+            ("{S}_RSP", "{S}WRA"),
+            ("{S}_UHE", "{S}WRB"),
+            ("{S}_HM2", "{S}MH2"),
+            ("{S}_HM5", "{S}MH5"),
+            ("{S}_FTC", "{S}GTR"),
+            ("{S}_WAND1", "{S}THI"),
+            ("{S}_FLE", "{S}KNE"),
+            ("{S}_FME", "{S}KNM"),
+            ("{S}_FAX", "{S}FIB"),
+            ("{S}_TTC", "{S}TTB"),
+            ("{S}_WAND2", "{S}TIB"),
+            ("{S}_FAL", "{S}ANK"),
+            ("{S}_TAM", "{S}ANM"),
+            ("{S}_FCC", "{S}HEE"),
+            ("{S}_FM1", "{S}MT1"),
+            ("{S}_FM5", "{S}MT5"),
+        ]
+    ),
+    "helen-hayes": [("THEA", "HEAD_TOP"), ("FHEA", "HEAD_FRONT"), ("RHEA", "HEAD_REAR")]
+    + [("ROFF", "RBAK"), ("VSAC", "SACR")]
+    + _sided(
+        [
+            ("{S}SHO", "{S}SHO"),
+            ("{S}ELB", "{S}ELB"),
+            ("{S}WRI", "{S}WRI"),
+            ("{S}ASI", "{S}ASI"),
+            ("{S}THI", "{S}THI"),
+            ("{S}KNE", "{S}KNE"),
+            ("{S}KNE", "{S}KNM"),
+            ("{S}SHA", "{S}TIB"),
+            ("{S}ANK", "{S}ANK"),
+            ("{S}ANK", "{S}ANM"),
+            ("{S}HEE", "{S}HEE"),
+            ("{S}.TO", "{S}TOE"),
+        ]
+    ),
+    "codamotion": _sided(
+        [
+            ("{S}.ASIS", "{S}ASI"),
+            ("{S}.PSIS", "{S}PSI"),
+            ("{S}.Thigh.Wand", "{S}THI"),
+            ("{S}.Knee", "{S}KNE"),
+            ("{S}.Shank.Wand", "{S}TIB"),
+            ("{S}.Ankle", "{S}ANK"),
+            ("{S}.Heel", "{S}HEE"),
+            ("{S}.Toe", "{S}TOE"),
+            ("{S}.Shoulder", "{S}SHO"),
+        ]
+    ),
+    "clusters": _sided(
+        [("{S}ASIS", "{S}ASI"), ("{S}PSIS", "{S}PSI")]
+        + [(f"{{S}}T{k}", f"{{S}}THIGH{k}") for k in range(1, 5)]
+        + [("{S}KL", "{S}KNE"), ("{S}KM", "{S}KNM")]
+        + [(f"{{S}}S{k}", f"{{S}}SHANK{k}") for k in range(1, 5)]
+        + [("{S}AL", "{S}ANK"), ("{S}AM", "{S}ANM"), ("{S}FL", "{S}MT5")]
+        + [("{S}FM", "{S}MT1"), ("{S}H", "{S}HEE")]
+    ),
+    "anatomical": [("C7", "C7"), ("CLAV", "CLAV")]
+    + _sided(
+        [("{S}SHO", "{S}SHO"), ("{S}ASI", "{S}ASI"), ("{S}PSI", "{S}PSI")]
+        + [("{S}GRT", "{S}GTR")]
+        + [(f"{{S}}TH{k}", f"{{S}}THIGH{k}") for k in range(1, 4)]
+        + [("{S}LFC", "{S}KNE"), ("{S}MFC", "{S}KNM"), ("{S}TTB", "{S}TTB")]
+        + [(f"{{S}}TB{k}", f"{{S}}SHANK{k}") for k in range(1, 4)]
+        + [("{S}LMA", "{S}ANK"), ("{S}MMA", "{S}ANM"), ("{S}CAL", "{S}HEE")]
+        + [("{S}MT1", "{S}MT1"), ("{S}MT5", "{S}MT5")]
+    ),
+}
+
+
 def protocol_markers(protocol: str) -> tuple[tuple[str, str], ...]:
     """(label, site) of every marker ``protocol`` writes, in the file's order; sites are keys of
     ``TrueBody.sites`` or of :func:`protocol_sites`."""
@@ -65,101 +163,7 @@ def protocol_markers(protocol: str) -> tuple[tuple[str, str], ...]:
     if protocol == "cgm2":
         extra = _sided([("{S}KNM", "{S}KNM"), ("{S}MED", "{S}ANM")])
         return tuple((label, label) for label in MARKERS) + tuple(extra)
-    table = {
-        "davis": [("sacrum", "SACR"), ("c7", "C7")]
-        + _sided(
-            [
-                ("{s} asis", "{S}ASI"),
-                ("{s} thigh", "{S}GTR"),
-                ("{s} bar 1", "{S}THI"),
-                ("{s} knee 1", "{S}KNE"),
-                ("{s} knee 2", "{S}FIB"),
-                ("{s} bar 2", "{S}TIB"),
-                ("{s} mall", "{S}ANK"),
-                ("{s} met", "{S}MT5"),
-                ("{s} heel", "{S}HEE"),
-                ("{s} should", "{S}SHO"),
-            ]
-        ),
-        "ior": [("SNJ", "CLAV"), ("SXS", "STRN"), ("CV7", "C7"), ("TV8", "T8"), ("R_SCAP", "RBAK")]
-        + _sided(
-            [
-                ("{S}_IAS", "{S}ASI"),
-                ("{S}_IPS", "{S}PSI"),
-                ("{S}_HDF", "{S}FHD"),
-                ("{S}_HDB", "{S}BHD"),
-                ("{S}_SAJ", "{S}SHO"),
-                ("{S}_HLE", "{S}ELB"),
-                ("{S}_HME", "{S}ELM"),
-                ("{S}_RSP", "{S}WRA"),
-                ("{S}_UHE", "{S}WRB"),
-                ("{S}_HM2", "{S}MH2"),
-                ("{S}_HM5", "{S}MH5"),
-                ("{S}_FTC", "{S}GTR"),
-                ("{S}_WAND1", "{S}THI"),
-                ("{S}_FLE", "{S}KNE"),
-                ("{S}_FME", "{S}KNM"),
-                ("{S}_FAX", "{S}FIB"),
-                ("{S}_TTC", "{S}TTB"),
-                ("{S}_WAND2", "{S}TIB"),
-                ("{S}_FAL", "{S}ANK"),
-                ("{S}_TAM", "{S}ANM"),
-                ("{S}_FCC", "{S}HEE"),
-                ("{S}_FM1", "{S}MT1"),
-                ("{S}_FM5", "{S}MT5"),
-            ]
-        ),
-        "helen-hayes": [("THEA", "HEAD_TOP"), ("FHEA", "HEAD_FRONT"), ("RHEA", "HEAD_REAR")]
-        + [("ROFF", "RBAK"), ("VSAC", "SACR")]
-        + _sided(
-            [
-                ("{S}SHO", "{S}SHO"),
-                ("{S}ELB", "{S}ELB"),
-                ("{S}WRI", "{S}WRI"),
-                ("{S}ASI", "{S}ASI"),
-                ("{S}THI", "{S}THI"),
-                ("{S}KNE", "{S}KNE"),
-                ("{S}KNE", "{S}KNM"),
-                ("{S}SHA", "{S}TIB"),
-                ("{S}ANK", "{S}ANK"),
-                ("{S}ANK", "{S}ANM"),
-                ("{S}HEE", "{S}HEE"),
-                ("{S}.TO", "{S}TOE"),
-            ]
-        ),
-        "codamotion": _sided(
-            [
-                ("{S}.ASIS", "{S}ASI"),
-                ("{S}.PSIS", "{S}PSI"),
-                ("{S}.Thigh.Wand", "{S}THI"),
-                ("{S}.Knee", "{S}KNE"),
-                ("{S}.Shank.Wand", "{S}TIB"),
-                ("{S}.Ankle", "{S}ANK"),
-                ("{S}.Heel", "{S}HEE"),
-                ("{S}.Toe", "{S}TOE"),
-                ("{S}.Shoulder", "{S}SHO"),
-            ]
-        ),
-        "clusters": _sided(
-            [("{S}ASIS", "{S}ASI"), ("{S}PSIS", "{S}PSI")]
-            + [(f"{{S}}T{k}", f"{{S}}THIGH{k}") for k in range(1, 5)]
-            + [("{S}KL", "{S}KNE"), ("{S}KM", "{S}KNM")]
-            + [(f"{{S}}S{k}", f"{{S}}SHANK{k}") for k in range(1, 5)]
-            + [("{S}AL", "{S}ANK"), ("{S}AM", "{S}ANM"), ("{S}FL", "{S}MT5")]
-            + [("{S}FM", "{S}MT1"), ("{S}H", "{S}HEE")]
-        ),
-        "anatomical": [("C7", "C7"), ("CLAV", "CLAV")]
-        + _sided(
-            [("{S}SHO", "{S}SHO"), ("{S}ASI", "{S}ASI"), ("{S}PSI", "{S}PSI")]
-            + [("{S}GRT", "{S}GTR")]
-            + [(f"{{S}}TH{k}", f"{{S}}THIGH{k}") for k in range(1, 4)]
-            + [("{S}LFC", "{S}KNE"), ("{S}MFC", "{S}KNM"), ("{S}TTB", "{S}TTB")]
-            + [(f"{{S}}TB{k}", f"{{S}}SHANK{k}") for k in range(1, 4)]
-            + [("{S}LMA", "{S}ANK"), ("{S}MMA", "{S}ANM"), ("{S}CAL", "{S}HEE")]
-            + [("{S}MT1", "{S}MT1"), ("{S}MT5", "{S}MT5")]
-        ),
-    }
-    return tuple(table[protocol])
+    return tuple(_PROTOCOL_TABLES[protocol])
 
 
 def protocol_sites(
