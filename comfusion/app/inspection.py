@@ -37,60 +37,15 @@ def describe_trial(path: str) -> dict:
     """Everything ``inspect`` reports about a trial, JSON-ready (SI units, lab frame)."""
     trial = read_trial(path)
     gaps = trial.gap_fraction()
-    plates = []
-    wrenches = []
-    for plate in trial.plates:
-        wrench = plate_wrench(plate)
-        wrenches.append(wrench)
-        magnitude = np.linalg.norm(wrench.force, axis=1)
-        unloaded = detect_unloaded(plate, trial.analog_rate_hz)
-        offset = None
-        if unloaded:
-            a, b = max(unloaded, key=lambda run: run[1] - run[0])
-            offset = float(np.nanmean(magnitude[a:b]))
-        plates.append(
-            {
-                "index": plate.index,
-                "type": plate.type,
-                "corners_m": np.round(plate.corners, 6).tolist(),
-                "peak_force_n": _finite_or_none(
-                    np.nanmax(magnitude) if len(magnitude) else None, 3
-                ),
-                "unloaded_reading_n": _finite_or_none(offset, 3),
-            }
-        )
+    wrenches = [plate_wrench(plate) for plate in trial.plates]
+    plates = [
+        _plate_description(plate, wrench, trial.analog_rate_hz)
+        for plate, wrench in zip(trial.plates, wrenches, strict=True)
+    ]
     axis = vertical_axis(sum(w.force for w in wrenches) if wrenches else None)
     up_axis = _vertical(axis, markers_vertical(trial.points, foot_markers(trial)))
-    # the mass a standing or treadmill trial shows (loaded nearly all the time), from the same
-    # wrench and rule as `run --static` uses
-    mass_from_plates = None
-    left_out: list[str] = []
-    if wrenches:
-        try:
-            signals = plate_signals(trial)
-        except ComfusionError as error:
-            signals = None
-            left_out = [error.cause]
-        if signals is not None:
-            left_out = list(signals.left_out)
-            vertical = signals.force @ signals.up.unit
-            with np.errstate(invalid="ignore"):
-                standing = np.mean(vertical > FLIGHT_THRESHOLD_N) > _STANDING_FRACTION
-            if standing:
-                mass_from_plates = mass_from_standing(
-                    signals, FLIGHT_THRESHOLD_N, trial.point_rate_hz
-                )
-    seen = ~np.all(np.isnan(trial.points[:, :, 0]), axis=0)
-    coverage = [
-        {
-            "name": c.name,
-            "complete": c.complete,
-            "missing": list(c.missing),
-            "model": c.model,
-            "fallbacks": list(c.fallbacks),
-        }
-        for c in markerset_coverage(trial.labels, seen)
-    ]
+    mass_from_plates, left_out = _standing_mass_and_left_out(trial) if wrenches else (None, [])
+    coverage = _markerset_coverage(trial)
     measurements, decisions, plan = trial_measurements(trial)
     return {
         "file": str(trial.path),
@@ -132,6 +87,57 @@ def describe_trial(path: str) -> dict:
     }
 
 
+def _plate_description(plate, wrench, analog_rate_hz: float) -> dict:
+    """One plate's entry: index, type, corners (m, lab frame), peak |F| (N) and the mean |F|
+    over its longest unloaded period (N; None when it is never unloaded)."""
+    magnitude = np.linalg.norm(wrench.force, axis=1)
+    unloaded = detect_unloaded(plate, analog_rate_hz)
+    offset = None
+    if unloaded:
+        a, b = max(unloaded, key=lambda run: run[1] - run[0])
+        offset = float(np.nanmean(magnitude[a:b]))
+    return {
+        "index": plate.index,
+        "type": plate.type,
+        "corners_m": np.round(plate.corners, 6).tolist(),
+        "peak_force_n": _finite_or_none(np.nanmax(magnitude) if len(magnitude) else None, 3),
+        "unloaded_reading_n": _finite_or_none(offset, 3),
+    }
+
+
+def _standing_mass_and_left_out(trial) -> tuple[float | None, list[str]]:
+    """The mass (kg) a standing or treadmill trial shows (loaded nearly all the time; None
+    otherwise), from the same wrench and rule as ``run --static`` uses, and the plates the
+    run would leave out (or why it cannot use them)."""
+    try:
+        signals = plate_signals(trial)
+    except ComfusionError as error:
+        return None, [error.cause]
+    vertical = signals.force @ signals.up.unit
+    with np.errstate(invalid="ignore"):
+        standing = np.mean(vertical > FLIGHT_THRESHOLD_N) > _STANDING_FRACTION
+    mass = (
+        mass_from_standing(signals, FLIGHT_THRESHOLD_N, trial.point_rate_hz) if standing else None
+    )
+    return mass, list(signals.left_out)
+
+
+def _markerset_coverage(trial) -> list[dict]:
+    """Each built-in marker set: whether the trial's seen labels serve it, what it lacks, the
+    model and fallbacks it would use."""
+    seen = ~np.all(np.isnan(trial.points[:, :, 0]), axis=0)
+    return [
+        {
+            "name": c.name,
+            "complete": c.complete,
+            "missing": list(c.missing),
+            "model": c.model,
+            "fallbacks": list(c.fallbacks),
+        }
+        for c in markerset_coverage(trial.labels, seen)
+    ]
+
+
 def _vertical(plates, markers) -> dict:
     """The vertical a run would use — gravity on the plates, else the markers' long axis (feet at
     the bottom), else +z assumed — where it came from, and the markers' own reading."""
@@ -165,18 +171,35 @@ def format_description(d: dict) -> str:
         f"rates       points {d['point_rate_hz']:g} Hz, analog {d['analog_rate_hz']:g} Hz",
         f"frames      {d['frames']} (from C3D frame {d['first_frame']}), {d['duration_s']:.3f} s",
     ]
+    lines += _body_lines(d)
+    lines += _vertical_lines(d)
+    lines += _plate_lines(d)
+    lines += _marker_lines(d)
+    lines += _measurement_lines(d)
+    lines += _markerset_lines(d)
+    for note in d["notes"]:
+        lines.append(f"note        {note}")
+    return "\n".join(lines)
+
+
+def _body_lines(d: dict) -> list[str]:
+    """The body mass (kg, with its source and the plates' standing weighing) and height (m)."""
     mass = d["body_mass_kg"]
-    lines.append(
+    height = d["height_m"]
+    return [
         "body mass   "
         + (f"{mass:g} kg ({d['body_mass_source']})" if mass is not None else "not in the file")
         + (
             f"; mean vertical force / g = {d['mean_vertical_force_mass_kg']:.1f} kg"
             if d["mean_vertical_force_mass_kg"] is not None
             else ""
-        )
-    )
-    height = d["height_m"]
-    lines.append("height      " + (f"{height:g} m" if height is not None else "not in the file"))
+        ),
+        "height      " + (f"{height:g} m" if height is not None else "not in the file"),
+    ]
+
+
+def _vertical_lines(d: dict) -> list[str]:
+    """The vertical axis, where it came from, and the plates/markers disagreement if any."""
     source = d["vertical_axis_source"]
     axis_note = {
         "plates": " (from gravity on the plates)",
@@ -187,32 +210,42 @@ def format_description(d: dict) -> str:
         axis_note = " (the markers' long axis; its sign assumed: no foot markers)"
     if d["vertical_axis"] != "+z" and source != "assumed":
         axis_note = " NOT +z" + axis_note
-    lines.append(f"vertical    {d['vertical_axis']}{axis_note}")
+    lines = [f"vertical    {d['vertical_axis']}{axis_note}"]
     if d["vertical_axis_note"]:
         lines.append(f"            {d['vertical_axis_note']}")
-    if d["plates"]:
-        lines.append(f"plates      {len(d['plates'])}")
-        for p in d["plates"]:
-            corners = " ".join(
-                "(" + ", ".join(f"{c:.3f}" for c in corner) + ")" for corner in p["corners_m"]
-            )
-            offset = (
-                f", unloaded reading {p['unloaded_reading_n']:.1f} N"
-                if p["unloaded_reading_n"] is not None
-                else ", never unloaded"
-            )
-            lines.append(
-                f"  plate {p['index']}: type {p['type']}, peak |F| {p['peak_force_n'] or 0:.1f} N"
-                f"{offset}"
-            )
-            lines.append(f"    corners (m) {corners}")
-        for reason in d["plates_left_out"]:
-            lines.append(f"  left out: {reason}")
-    elif d["plate_error"]:
-        lines.append(f"plates      unusable: {d['plate_error']}")
-    else:
-        lines.append("plates      none (kinematics only)")
-    lines.append(f"markers     {len(d['markers'])} positional points (gap fraction)")
+    return lines
+
+
+def _plate_lines(d: dict) -> list[str]:
+    """Each plate (type, peak |F| N, unloaded reading N, corners m) and those left out; or why
+    the plates are unusable, or that there are none."""
+    if not d["plates"]:
+        if d["plate_error"]:
+            return [f"plates      unusable: {d['plate_error']}"]
+        return ["plates      none (kinematics only)"]
+    lines = [f"plates      {len(d['plates'])}"]
+    for p in d["plates"]:
+        corners = " ".join(
+            "(" + ", ".join(f"{c:.3f}" for c in corner) + ")" for corner in p["corners_m"]
+        )
+        offset = (
+            f", unloaded reading {p['unloaded_reading_n']:.1f} N"
+            if p["unloaded_reading_n"] is not None
+            else ", never unloaded"
+        )
+        lines.append(
+            f"  plate {p['index']}: type {p['type']}, peak |F| {p['peak_force_n'] or 0:.1f} N"
+            f"{offset}"
+        )
+        lines.append(f"    corners (m) {corners}")
+    for reason in d["plates_left_out"]:
+        lines.append(f"  left out: {reason}")
+    return lines
+
+
+def _marker_lines(d: dict) -> list[str]:
+    """The positional points with their gap fractions, six a line."""
+    lines = [f"markers     {len(d['markers'])} positional points (gap fraction)"]
     row = []
     for m in d["markers"]:
         row.append(f"{m['label']} {m['gap_fraction']:.0%}")
@@ -221,21 +254,31 @@ def format_description(d: dict) -> str:
             row = []
     if row:
         lines.append("  " + ", ".join(row))
-    if d["measurement_units"]:
-        lines.append("measurements (PROCESSING lengths, unit decided by plausibility)")
-        for m in d["measurement_units"]:
-            read = f"{m['unit']} -> {m['value_m']:g} m" if m["unit"] else "not used"
-            lines.append(f"  {m['name']} {m['written']:g}: {read} ({m['basis']})")
-    if d["markersets"]:
-        detected = d["markerset_detected"]
-        lines.append("marker sets" + (f" (detected: {detected})" if detected else " (none fits)"))
-        for c in d["markersets"]:
-            if c["complete"]:
-                fallbacks = f"; {'; '.join(c['fallbacks'])}" if c["fallbacks"] else ""
-                status = f"served, model {c['model']}{fallbacks}"
-            else:
-                status = "lacks the " + "; ".join(c["missing"])
-            lines.append(f"  {c['name']}: {status}")
-    for note in d["notes"]:
-        lines.append(f"note        {note}")
-    return "\n".join(lines)
+    return lines
+
+
+def _measurement_lines(d: dict) -> list[str]:
+    """Each PROCESSING length: the unit decided and its value in m, or that it is not used."""
+    if not d["measurement_units"]:
+        return []
+    lines = ["measurements (PROCESSING lengths, unit decided by plausibility)"]
+    for m in d["measurement_units"]:
+        read = f"{m['unit']} -> {m['value_m']:g} m" if m["unit"] else "not used"
+        lines.append(f"  {m['name']} {m['written']:g}: {read} ({m['basis']})")
+    return lines
+
+
+def _markerset_lines(d: dict) -> list[str]:
+    """The marker set detected and, for each built-in set, what it serves or lacks."""
+    if not d["markersets"]:
+        return []
+    detected = d["markerset_detected"]
+    lines = ["marker sets" + (f" (detected: {detected})" if detected else " (none fits)")]
+    for c in d["markersets"]:
+        if c["complete"]:
+            fallbacks = f"; {'; '.join(c['fallbacks'])}" if c["fallbacks"] else ""
+            status = f"served, model {c['model']}{fallbacks}"
+        else:
+            status = "lacks the " + "; ".join(c["missing"])
+        lines.append(f"  {c['name']}: {status}")
+    return lines
