@@ -40,6 +40,7 @@ from .kalman_inputs import (
     _as_signal,
     _check_common,
     _kin_velocity,
+    _moment_frames,
     _slope_weights,
     _velocity_window,
 )
@@ -123,10 +124,7 @@ def classical_kalman(
         noise = estimate_noise(kin_a, acc_a, cp_a, None, None, fs, contact_m, complete_m)
     acc_ok = complete_m & np.isfinite(acc_a).all(axis=1)
     cp_ok = contact_m & complete_m & np.isfinite(cp_a).all(axis=1)
-    needed = ["kin_var", "motion_acc_var", "motion_time"]
-    needed += ["acc_var"] if acc_ok.any() else []
-    needed += ["cp_var"] if cp_ok.any() else []
-    noise.require(needed, "classical_kalman")
+    noise.require(_classical_needs(acc_ok, cp_ok), "classical_kalman")
 
     transition, jerk_cov = _jerk_model(dt)
     rows = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])  # kin, acc, cp
@@ -155,6 +153,15 @@ def classical_kalman(
     velocity = state[:, :, 1].copy()
     std = np.sqrt(cov[:, :, 0, 0])
     return KalmanResult(com=com, velocity=velocity, com_std=std, noise=noise, smoothed=smooth)
+
+
+def _classical_needs(acc_ok: NDArray[np.bool_], cp_ok: NDArray[np.bool_]) -> list[str]:
+    """The noise settings the classical filter uses on this trial: acc's and cp's only where
+    that measurement is available on some frame."""
+    needed = ["kin_var", "motion_acc_var", "motion_time"]
+    needed += ["acc_var"] if acc_ok.any() else []
+    needed += ["cp_var"] if cp_ok.any() else []
+    return needed
 
 
 def _jerk_model(dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -266,16 +273,8 @@ def masuya_kalman(
     if noise is None:
         noise = estimate_noise(kin_a, acc_a, None, force_a, moment_a, fs, contact_m, complete_m)
     acc_ok = complete_m & np.isfinite(acc_a).all(axis=1)
-    tau_ok = (
-        contact_m
-        & complete_m
-        & np.isfinite(force_a).all(axis=1)
-        & np.isfinite(moment_a).all(axis=1)
-    )
-    needed = ["kin_var", "motion_acc_var", "motion_time"]
-    needed += ["acc_var"] if acc_ok.any() and np.isnan(noise.input_var).any() else []
-    needed += ["moment_var"] if tau_ok.any() else []
-    noise.require(needed, "masuya_kalman")
+    tau_ok = _moment_frames(contact_m, complete_m, force_a, moment_a)
+    noise.require(_masuya_needs(noise, acc_ok, tau_ok), "masuya_kalman")
 
     # Forward differences (eq. 17) make v_k the mean velocity over [t_k, t_k+1], i.e. the
     # velocity at t_k + dt/2: measure kin's velocity there, and report v_k - u_k/2 below.
@@ -307,6 +306,18 @@ def masuya_kalman(
         noise=noise,
         smoothed=smooth,
     )
+
+
+def _masuya_needs(
+    noise: KalmanNoise, acc_ok: NDArray[np.bool_], tau_ok: NDArray[np.bool_]
+) -> list[str]:
+    """The noise settings Masuya's filter uses on this trial: acc's white level only where acc
+    is used and ``input_var`` (which stands for it) was not estimated, the moment's only where
+    the moment equation holds on some frame."""
+    needed = ["kin_var", "motion_acc_var", "motion_time"]
+    needed += ["acc_var"] if acc_ok.any() and np.isnan(noise.input_var).any() else []
+    needed += ["moment_var"] if tau_ok.any() else []
+    return needed
 
 
 def _masuya_velocity_var(

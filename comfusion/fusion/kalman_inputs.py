@@ -103,3 +103,14 @@ def _as_mask(name: str, m: ArrayLike, n: int) -> NDArray[np.bool_]:
             raise ComfusionError(f"{name} must be boolean (or 0/1)")
         a = a.astype(bool)
     return a
+
+
+def _moment_frames(
+    contact: NDArray[np.bool_],
+    complete: NDArray[np.bool_],
+    force: NDArray[np.float64],
+    moment: NDArray[np.float64],
+) -> NDArray[np.bool_]:
+    """(n,) bool: the frames where the moment equation ``-[f x] p = tau`` can be used: contact,
+    a complete wrench, finite force (N) and moment (N·m)."""
+    return contact & complete & np.isfinite(force).all(axis=1) & np.isfinite(moment).all(axis=1)

@@ -28,7 +28,7 @@ from .._shared.arrays import dilate, interpolate_nan, runs, second_difference
 from ..errors import ComfusionError, DataWarning
 from ..plates.central_axis import central_axis_at_height
 from .complementary import fuse_zero_phase
-from .kalman_inputs import _as_mask, _as_signal, _check_common, _kin_velocity
+from .kalman_inputs import _as_mask, _as_signal, _check_common, _kin_velocity, _moment_frames
 
 __all__ = ["KalmanNoise", "estimate_noise"]
 
@@ -290,13 +290,7 @@ def _wrench_inputs(
     if force is not None and moment is not None:
         force_a = _as_signal("force", force, n)
         moment_a = _as_signal("moment", moment, n)
-        tau_ok = (
-            contact
-            & complete
-            & np.isfinite(force_a).all(axis=1)
-            & np.isfinite(moment_a).all(axis=1)
-            & kin_rows
-        )
+        tau_ok = _moment_frames(contact, complete, force_a, moment_a) & kin_rows
     return cp_a, force_a, moment_a, tau_ok
 
 
