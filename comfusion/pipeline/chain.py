@@ -171,9 +171,9 @@ def _calibrated_cues(
     if calibration.note:
         notes.append(calibration.note)
     kin_cal = calibration.kin_cal
-    if calibration.correction is not None:
+    if calibration.correction is not None:  # kin_cal stands in for the plates, in flight too
         acc, cp = plate_cues(signals, kin_cal, state.contact, state.mass_kg)
-    if options.kin_calibration != "off" and options.mode == "zero-phase":
+    if options.kin_calibration != "off" and options.mode == "zero-phase":  # it looks ahead
         from ..fusion.calibration import stance_weighted_cp
 
         cp = stance_weighted_cp(cp, kin_cal, signals.force @ signals.up.unit, calibrating, fs)
