@@ -14,8 +14,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from ...results.readers import TrialResult
+from .canvas import encode_png, new_figure
 from .cycles import SideCycle, about_own_position
-from .figures import AXIS_COLOURS, SIDE_COLOURS, axis_name, encode_png, new_figure
+from .figures import AXIS_COLOURS, SIDE_COLOURS, axis_name
 
 __all__ = ["cycle_figure", "overlay_figure"]
 
@@ -33,7 +34,9 @@ def cycle_figure(trial: TrialResult, cycles: dict[str, SideCycle]) -> tuple[byte
     each side's mean ± SD over its strides."""
     names = [n for n in _QUANTITIES if any(n in c.mean for c in cycles.values())]
     up = trial.vertical_axis.index
-    figure, axes = new_figure(8.0, 6.6, rows=3, columns=len(names), sharex=True, layout=None)
+    figure, axes = new_figure(
+        8.0, 6.6, rows=3, columns=len(names), kind="cycle", sharex=True, layout=None
+    )
     figure.subplots_adjust(left=0.1, right=0.98, top=0.93, bottom=0.08, wspace=0.28, hspace=0.1)
     relative = all(c.relative for c in cycles.values())
     for column, name in enumerate(names):
@@ -94,7 +97,9 @@ def overlay_figure(
     palette = colormaps["tab20" if len(shown) > 10 else "tab10"]
     key_in = 0.55 + 0.16 * math.ceil(len(shown) / 3)  # the key of trials under the panels
     height = 6.2 + key_in
-    figure, axes = new_figure(8.0, height, rows=3, columns=len(names), sharex=True, layout=None)
+    figure, axes = new_figure(
+        8.0, height, rows=3, columns=len(names), kind="overlay", sharex=True, layout=None
+    )
     figure.subplots_adjust(
         left=0.1, right=0.98, top=1 - 0.4 / height, bottom=key_in / height, wspace=0.28, hspace=0.1
     )

@@ -11,32 +11,33 @@ One rule on every time panel, so that a reader sees the same thing everywhere:
 - the CoP only where it is defined: contact, the wrench complete, |F| at or above the flight
   threshold (elsewhere the plates' CoP is noise, metres from the CoM).
 
-matplotlib (the optional extra ``comfusion[report]``) and Pillow are imported only inside the
-functions that draw or encode; :func:`require_matplotlib` says early when matplotlib is missing.
+The figures are made and encoded by :mod:`.canvas` (``new_figure``, ``encode_png`` and
+``require_matplotlib`` are re-exported here).
 """
 
 from __future__ import annotations
 
-import io
 import math
 
 import numpy as np
 
 from ..._shared.arrays import runs
 from ..._shared.constants import GRAVITY
-from ...errors import ComfusionError
 from ...options import FLIGHT_THRESHOLD_N
 from ...results.readers import TrialResult
+from .canvas import encode_png, new_figure, require_matplotlib
 from .cycles import plot_time
 from .summary import column_range, horizontal_axes, recorded_mass
 
 __all__ = [
     "EVENT_STYLE",
+    "TIME_FIGURES",
     "axis_name",
     "cop_defined",
     "encode_png",
     "new_figure",
     "require_matplotlib",
+    "time_figure",
     "trial_time_figures",
 ]
 
@@ -46,53 +47,14 @@ _MOS_COLOUR, _MOS_STYLES = "#333333", (("AP", "-"), ("ML", "--"))
 EVENT_STYLE = {"foot_strike": "-", "foot_off": "--"}
 _INCOMPLETE_COLOUR = "#ff7f0e"
 _FLIGHT_COLOUR = "#7f7f7f"
-_DPI = 100
 _WIDTH_IN = 8.0
 # Fixed horizontal margins (inches) of every time figure: their time axes line up.
 _LEFT_IN, _RIGHT_IN = 0.85, 0.2
-_NO_MATPLOTLIB = "the report needs matplotlib: pip install 'comfusion[report]'"
-
-
-def require_matplotlib() -> None:
-    """Raise :class:`ComfusionError` with the install hint when matplotlib is missing."""
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        raise ComfusionError(_NO_MATPLOTLIB) from None
 
 
 def axis_name(index: int, up: int) -> str:
     """``x``, ``y`` or ``z``, with `` (vertical)`` for the vertical axis ``up``."""
     return "xyz"[index] + (" (vertical)" if index == up else "")
-
-
-def new_figure(width: float, height: float, rows: int = 1, columns: int = 1, **grid):
-    """A matplotlib Figure on the Agg canvas with a rows x columns grid of axes (2-D array)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(width, height), dpi=_DPI, layout=grid.pop("layout", "constrained"))
-    FigureCanvasAgg(figure)
-    return figure, figure.subplots(rows, columns, squeeze=False, **grid)
-
-
-def encode_png(figure) -> bytes:
-    """The figure as PNG bytes, reduced to a 128-colour palette (line art loses nothing visible
-    and the file shrinks two to three times); plain RGBA PNG when Pillow is unavailable."""
-    figure.canvas.draw()
-    pixels = np.asarray(figure.canvas.buffer_rgba())[..., :3]
-    buffer = io.BytesIO()
-    try:
-        from PIL import Image
-
-        palette = Image.fromarray(np.ascontiguousarray(pixels)).quantize(
-            colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
-        )
-    except (ImportError, AttributeError):  # no Pillow, or one older than 9.1: plain RGBA PNG
-        figure.savefig(buffer, format="png", dpi=_DPI, metadata={"Software": None})
-        return buffer.getvalue()
-    palette.save(buffer, format="PNG")
-    return buffer.getvalue()
 
 
 def _threshold_n(trial: TrialResult) -> float:
@@ -196,7 +158,7 @@ def _time_figure(trial: TrialResult, rows: int, title: str, key: list):
     columns = 4
     key_in = 0.17 * math.ceil(len(handles) / columns)
     height = 0.95 + key_in + 1.55 * rows
-    figure, axes = new_figure(_WIDTH_IN, height, rows=rows, sharex=True, layout=None)
+    figure, axes = new_figure(_WIDTH_IN, height, rows=rows, kind="time", sharex=True, layout=None)
     figure.subplots_adjust(
         left=_LEFT_IN / _WIDTH_IN,
         right=1 - _RIGHT_IN / _WIDTH_IN,
@@ -302,7 +264,7 @@ def _figure_top_view(trial: TrialResult) -> bytes:
     spread = np.nan_to_num(column_range(trial.com[:, [first, second]]), nan=0.0)
     if spread[1] > spread[0]:
         first, second = second, first
-    figure, axes = new_figure(_WIDTH_IN, 3.6, layout=None)
+    figure, axes = new_figure(_WIDTH_IN, 3.6, kind="top view", layout=None)
     figure.subplots_adjust(
         left=_LEFT_IN / _WIDTH_IN, right=1 - _RIGHT_IN / _WIDTH_IN, top=0.9, bottom=0.14
     )
@@ -323,35 +285,44 @@ def _figure_top_view(trial: TrialResult) -> bytes:
     return encode_png(figure)
 
 
-def trial_time_figures(trial: TrialResult) -> list[tuple[bytes, str]]:
-    """(PNG, caption) of the trial's time figures and top view, in the order of the report."""
-    threshold = _threshold_n(trial)
+TIME_FIGURES = ("com and force", "balance", "top view")
+
+
+def time_figure(trial: TrialResult, name: str) -> tuple[bytes, str]:
+    """(PNG, caption) of one of the trial's :data:`TIME_FIGURES`."""
     rule = (
         "Shaded grey: no contact (flight); orange: the wrench incomplete (a foot off the "
         "plates), where the estimate leans on the markers. Vertical lines: gait events (left "
         "purple, right teal; strike solid, off dashed)."
     )
-    derived = [name for name in ("velocity", "mos") if _known(trial.derived.get(name)) is not None]
-    balance_words = " and ".join(
-        {"velocity": "the CoM velocity (from the fusion)", "mos": "the margins of stability"}[n]
-        for n in derived
-    )
-    return [
-        (
+    if name == "com and force":
+        return (
             _figure_com_force(trial),
             "CoM per axis, fused (solid) and kin, the geometric CoM of the markers (dotted), "
             f"and the vertical ground reaction on the subject. {rule}",
-        ),
-        (
+        )
+    if name == "balance":
+        derived = [n for n in ("velocity", "mos") if _known(trial.derived.get(n)) is not None]
+        balance_words = " and ".join(
+            {"velocity": "the CoM velocity (from the fusion)", "mos": "the margins of stability"}[n]
+            for n in derived
+        )
+        return (
             _figure_balance_time(trial),
             "Horizontal distance between the fused CoM and the CoP, drawn only where the CoP is "
-            f"defined (contact, wrench complete, |F| ≥ {threshold:g} N)"
+            f"defined (contact, wrench complete, |F| ≥ {_threshold_n(trial):g} N)"
             + (f"; {balance_words}" if derived else "")
             + f". {rule}",
-        ),
-        (
+        )
+    if name == "top view":
+        return (
             _figure_top_view(trial),
             "Top view: the fused CoM, kin CoM and CoP paths in the horizontal plane (CoP where "
             "defined, as above).",
-        ),
-    ]
+        )
+    raise ValueError(f"no time figure {name!r}; one of {TIME_FIGURES}")
+
+
+def trial_time_figures(trial: TrialResult) -> list[tuple[bytes, str]]:
+    """(PNG, caption) of the trial's time figures and top view, in the order of the report."""
+    return [time_figure(trial, name) for name in TIME_FIGURES]

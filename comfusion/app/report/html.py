@@ -18,13 +18,18 @@ from pathlib import Path
 from ..._shared.files import atomic_path
 from ...errors import ComfusionError
 from ...results.readers import TrialResult, load_results
+from .canvas import require_matplotlib, reusing_figures, start_reusing_figures
 from .cycle_figures import cycle_figure, overlay_figure
 from .cycles import SideCycle, trial_cycles
 from .facts import TrialFacts, settings_rows, trial_facts
-from .figures import axis_name, require_matplotlib, trial_time_figures
+from .figures import TIME_FIGURES, axis_name, time_figure
 from .summary import TrialSummary, summarize_trial
 
 __all__ = ["ReportSummary", "build_report"]
+
+# Below this many figures a worker process would cost more than it saves (its start and first
+# figures of each layout).
+_FIGURES_PER_WORKER = 6
 
 
 @dataclass(frozen=True)
@@ -266,12 +271,14 @@ def _figure_html(png: bytes, caption: str, label: str) -> str:
 
 
 def _trial_section(
-    index: int, trial: TrialResult, summary: TrialSummary, facts: TrialFacts, cycles: dict
-) -> tuple[str, int]:
-    figures = trial_time_figures(trial)
-    if cycles:
-        figures.append(cycle_figure(trial, cycles))
-    body = (
+    index: int,
+    trial: TrialResult,
+    summary: TrialSummary,
+    facts: TrialFacts,
+    cycles: dict,
+    figures: Sequence[tuple[bytes, str]],
+) -> str:
+    return (
         f'<section id="trial-{index}"><h2>{html.escape(trial.label)}</h2>'
         f"{_facts_block(facts)}"
         f'<p class="source">result file: <code>{html.escape(trial.source)}</code></p>'
@@ -279,7 +286,6 @@ def _trial_section(
         f"<h3>Figures</h3>{''.join(_figure_html(p, c, trial.label) for p, c in figures)}"
         f"<h3>Settings of the run</h3>{_settings_block(trial)}</section>"
     )
-    return body, len(figures)
 
 
 def _document(heading: str, n_trials: int, study: str, sections: Sequence[str]) -> str:
@@ -300,10 +306,9 @@ def _document(heading: str, n_trials: int, study: str, sections: Sequence[str]) 
     )
 
 
-def _study(rows: list, trials: list, cycles: list) -> tuple[str, int]:
-    overlay = overlay_figure(trials, cycles)
+def _study(rows: list, overlay: tuple[bytes, str] | None) -> str:
     figure = _figure_html(*overlay, "all trials") if overlay else ""
-    text = (
+    return (
         f"<h2>Study summary</h2>{_study_table(rows)}"
         "<p class=meta>Excursion: range of the fused CoM per lab axis. Speed: norm of the fused "
         "CoM's mean horizontal velocity. Percentages of all frames. Strides: complete strides "
@@ -311,30 +316,49 @@ def _study(rows: list, trials: list, cycles: list) -> tuple[str, int]:
         f"{STUDY_LEGEND}</p>"
         f"{figure}"
     )
-    return text, int(overlay is not None)
 
 
-def _section_job(arguments: tuple) -> tuple[str, int]:
-    return _trial_section(*arguments)
+def _figure_jobs(trials: list[TrialResult], cycles: list[dict]) -> list[tuple]:
+    """The report's figures to draw, as (figure name, trial index or None, arguments): the
+    cross-trial overlay first (with several trials; the largest figure), then per trial its
+    time figures and its gait cycle when it has one."""
+    jobs: list[tuple] = [("overlay", None, (trials, cycles))] if len(trials) > 1 else []
+    for index, (trial, by_side) in enumerate(zip(trials, cycles, strict=True)):
+        jobs += [(name, index, (trial,)) for name in TIME_FIGURES]
+        if by_side:
+            jobs.append(("cycle", index, (trial, by_side)))
+    return jobs
 
 
-def _draw_sections(jobs_arguments: list[tuple], jobs: int | None) -> list[tuple[str, int]]:
-    """Each trial's section, drawn in ``jobs`` worker processes (None: one per CPU, at most one
-    per trial; drawing is nearly all of a report's time) or in this process (1, one trial, or
-    not Linux: forking a process that has loaded matplotlib is safe only there)."""
+def _draw_figure(job: tuple) -> tuple[bytes, str] | None:
+    name, _, arguments = job
+    if name == "overlay":
+        return overlay_figure(*arguments)
+    if name == "cycle":
+        return cycle_figure(*arguments)
+    return time_figure(*arguments, name)
+
+
+def _draw_figures(jobs_list: list[tuple], jobs: int | None) -> list[tuple[bytes, str] | None]:
+    """Every figure of ``jobs_list``, in its order, drawn in ``jobs`` worker processes (None:
+    one per CPU; drawing is nearly all of a report's time) or in this process (1, few figures,
+    or not Linux: forking a process that has loaded matplotlib is safe only there). A process
+    reuses its figures of one layout (:func:`.canvas.reusing_figures`); one figure a job keeps
+    the workers equally busy."""
     import multiprocessing
     import os
     import sys
 
-    workers = min(jobs or os.cpu_count() or 1, len(jobs_arguments))
+    workers = min(jobs or os.cpu_count() or 1, math.ceil(len(jobs_list) / _FIGURES_PER_WORKER))
     if workers <= 1 or not sys.platform.startswith("linux"):
-        return [_section_job(arguments) for arguments in jobs_arguments]
+        with reusing_figures():
+            return [_draw_figure(job) for job in jobs_list]
     from concurrent.futures import ProcessPoolExecutor
 
-    # fork: the workers inherit matplotlib and the read trials (spawn would import them anew).
+    # fork: the workers inherit matplotlib (imported by require_matplotlib) and this module.
     context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        return list(pool.map(_section_job, jobs_arguments))
+    with ProcessPoolExecutor(workers, context, initializer=start_reusing_figures) as pool:
+        return list(pool.map(_draw_figure, jobs_list))
 
 
 def build_report(
@@ -367,13 +391,21 @@ def build_report(
     facts = [trial_facts(t, s.wrench_complete_pct) for t, s in zip(trials, summaries, strict=True)]
     cycles = [trial_cycles(trial) for trial in trials]
     rows = list(zip(trials, summaries, facts, cycles, strict=True))
-    drawn = _draw_sections([(index, *row) for index, row in enumerate(rows, start=1)], jobs)
-    sections = [section for section, _ in drawn]
-    n_figures = sum(count for _, count in drawn)
-    study = ""
-    if len(trials) > 1:
-        study, count = _study(rows, trials, cycles)
-        n_figures += count
+    jobs_list = _figure_jobs(trials, cycles)
+    drawn = _draw_figures(jobs_list, jobs)
+    per_trial: list[list] = [[] for _ in trials]
+    overlay = None
+    for (name, index, _), figure in zip(jobs_list, drawn, strict=True):
+        if name == "overlay":
+            overlay = figure
+        else:
+            per_trial[index].append(figure)
+    sections = [
+        _trial_section(index, *row, figures)
+        for index, (row, figures) in enumerate(zip(rows, per_trial, strict=True), start=1)
+    ]
+    n_figures = sum(len(figures) for figures in per_trial) + int(overlay is not None)
+    study = _study(rows, overlay) if len(trials) > 1 else ""
     heading = title or (
         f"comfusion report: {trials[0].label}"
         if len(trials) == 1
