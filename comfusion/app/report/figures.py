@@ -104,15 +104,19 @@ def _time_panel(axis, trial: TrialResult) -> None:
                 linewidth=0,
                 zorder=0,
             )
-    for (side, kind), times in _event_times(trial).items():
-        # One collection per side and kind: a line artist per event is slow to draw.
+    events = _event_times(trial)
+    if events:
+        # One collection for all the events of a panel: an artist per event, or per side and
+        # kind, costs more to make and draw than the lines themselves.
+        colours = [SIDE_COLOURS[side] for (side, _), t in events.items() for _ in t]
+        styles = [EVENT_STYLE[kind] for (_, kind), t in events.items() for _ in t]
         axis.vlines(
-            times,
+            np.concatenate(list(events.values())),
             0,
             1,
             transform=axis.get_xaxis_transform(),
-            colors=SIDE_COLOURS[side],
-            linestyles=EVENT_STYLE[kind],
+            colors=colours,
+            linestyles=styles,
             linewidth=0.8,
             alpha=0.75,
             zorder=1,

@@ -30,6 +30,9 @@ __all__ = ["ReportSummary", "build_report"]
 # Below this many figures a worker process would cost more than it saves (its start and first
 # figures of each layout).
 _FIGURES_PER_WORKER = 6
+# The figures' relative drawing costs (measured): the workers take the costly ones first, so
+# that none is left with a large one at the end while the others wait.
+_FIGURE_COST = {"overlay": 4, "cycle": 3, "com and force": 3, "balance": 2, "top view": 1}
 
 
 @dataclass(frozen=True)
@@ -320,8 +323,8 @@ def _study(rows: list, overlay: tuple[bytes, str] | None) -> str:
 
 def _figure_jobs(trials: list[TrialResult], cycles: list[dict]) -> list[tuple]:
     """The report's figures to draw, as (figure name, trial index or None, arguments): the
-    cross-trial overlay first (with several trials; the largest figure), then per trial its
-    time figures and its gait cycle when it has one."""
+    cross-trial overlay (with several trials), then per trial its time figures and its gait
+    cycle when it has one."""
     jobs: list[tuple] = [("overlay", None, (trials, cycles))] if len(trials) > 1 else []
     for index, (trial, by_side) in enumerate(zip(trials, cycles, strict=True)):
         jobs += [(name, index, (trial,)) for name in TIME_FIGURES]
@@ -357,8 +360,10 @@ def _draw_figures(jobs_list: list[tuple], jobs: int | None) -> list[tuple[bytes,
 
     # fork: the workers inherit matplotlib (imported by require_matplotlib) and this module.
     context = multiprocessing.get_context("fork")
+    order = sorted(range(len(jobs_list)), key=lambda k: -_FIGURE_COST[jobs_list[k][0]])
     with ProcessPoolExecutor(workers, context, initializer=start_reusing_figures) as pool:
-        return list(pool.map(_draw_figure, jobs_list))
+        drawn = dict(zip(order, pool.map(_draw_figure, [jobs_list[k] for k in order]), strict=True))
+    return [drawn[k] for k in range(len(jobs_list))]
 
 
 def build_report(
