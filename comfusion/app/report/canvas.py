@@ -22,7 +22,14 @@ import numpy as np
 
 from ...errors import ComfusionError
 
-__all__ = ["DPI", "encode_png", "new_figure", "require_matplotlib", "reusing_figures"]
+__all__ = [
+    "DPI",
+    "encode_png",
+    "new_figure",
+    "require_matplotlib",
+    "reusing_figures",
+    "without_labels",
+]
 
 DPI = 100
 _NO_MATPLOTLIB = "the report needs matplotlib: pip install 'comfusion[report]'"
@@ -84,6 +91,17 @@ def new_figure(
     if _reused is not None and layout is None:  # a layout engine would move reused axes
         _reused[key] = (figure, axes)
     return figure, axes
+
+
+def without_labels(axes, *, xlabel: bool = True, title: bool = True) -> None:
+    """Say that ``axes`` will show no x label (``xlabel``) and no title (``title``): matplotlib
+    then does not place them, which measures every tick label and spine at each draw (a tenth
+    of the drawing); no pixel changes, an empty label is not drawn."""
+    for axis in np.ravel(axes):
+        if xlabel:
+            axis.xaxis.set_label_coords(0.5, 0.0)
+        if title:
+            axis.set_title("", y=1.0)
 
 
 def _clear(figure, axes: np.ndarray) -> None:

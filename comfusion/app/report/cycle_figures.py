@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ...results.readers import TrialResult
-from .canvas import encode_png, new_figure
+from .canvas import encode_png, new_figure, without_labels
 from .cycles import SideCycle, about_own_position
 from .figures import AXIS_COLOURS, SIDE_COLOURS, axis_name
 
@@ -62,6 +62,8 @@ def cycle_figure(trial: TrialResult, cycles: dict[str, SideCycle]) -> tuple[byte
             axis.set_ylabel(_ylabel(name, k, up, relative), fontsize=8.5, color=AXIS_COLOURS[k])
             axis.grid(True, linewidth=0.4, alpha=0.5)
             axis.set_xlim(0, 100)
+        without_labels(axes[:-1, column])
+        without_labels(axes[-1:, column], xlabel=False)
         axes[-1, column].set_xlabel("gait cycle (% of the stride, from foot strike)")
     axes[0, 0].legend(loc="best", fontsize=8, framealpha=0.8)
     figure.suptitle(f"{trial.label}: gait cycle, mean ± SD per side", fontsize=11)
@@ -132,6 +134,8 @@ def overlay_figure(
             axes[row, column].set_ylabel(f"{label} {words[row]} ({unit})", fontsize=8.5)
             axes[row, column].grid(True, linewidth=0.4, alpha=0.5)
             axes[row, column].set_xlim(0, 100)
+        without_labels(axes[:-1, column])
+        without_labels(axes[-1:, column], xlabel=False)
         axes[-1, column].set_xlabel("gait cycle (%)")
     figure.legend(handles=handles, loc="lower center", ncol=3, fontsize=7.5, frameon=False)
     figure.suptitle("All trials: mean gait cycle (left solid, right dashed)", fontsize=11)

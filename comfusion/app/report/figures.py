@@ -25,7 +25,7 @@ from ..._shared.arrays import runs
 from ..._shared.constants import GRAVITY
 from ...options import FLIGHT_THRESHOLD_N
 from ...results.readers import TrialResult
-from .canvas import encode_png, new_figure, require_matplotlib
+from .canvas import encode_png, new_figure, require_matplotlib, without_labels
 from .cycles import plot_time
 from .summary import column_range, horizontal_axes, recorded_mass
 
@@ -173,6 +173,8 @@ def _time_figure(trial: TrialResult, rows: int, title: str, key: list):
     axes = axes[:, 0]
     for axis in axes:
         _time_panel(axis, trial)
+    without_labels(axes[:-1])
+    without_labels(axes[-1:], xlabel=False)
     axes[-1].set_xlabel("time since the first frame (s)")
     figure.suptitle(f"{trial.label}: {title}", fontsize=11, y=1 - 0.08 / height, va="top")
     if handles:
