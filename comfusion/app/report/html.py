@@ -153,7 +153,8 @@ def _trial_summary_table(summary: TrialSummary, cycles: dict[str, SideCycle]) ->
 
 # The study table's number columns: (header, relative width, summary cell key). With the text
 # columns' widths they are scaled to 100 %: fixed widths and cells that wrap between words
-# (trial names anywhere) keep the table inside 186 mm, A4's width within the print margins.
+# (trial and subject names anywhere) keep the table inside 186 mm, A4's width within the print
+# margins.
 _STUDY_NUMBERS = (
     ("dur. (s)", 5.0, "duration_s"),
     ("speed (m/s)", 5.5, "speed_m_s"),
@@ -201,7 +202,7 @@ def _study_table(rows: Sequence[tuple[TrialResult, TrialSummary, TrialFacts, dic
         cells = _summary_cells(summary)
         method = (trial.settings or {}).get("method") or "unknown"
         method = _METHOD_SHORT.get(str(method), str(method))
-        subject = f"<td>{html.escape(facts.subject)}</td>" if subjects else ""
+        subject = f"<td class=name>{html.escape(facts.subject)}</td>" if subjects else ""
         body.append(
             f'<tr data-trial="{html.escape(summary.label)}"><td class=name>'
             f'<a href="#trial-{index}">{html.escape(summary.label)}</a></td>{subject}'
