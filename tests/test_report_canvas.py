@@ -85,7 +85,7 @@ def test_a_reused_figure_draws_the_pixels_of_a_new_one(pixels):
     for (name, _, _), (_, fresh), (_, again) in zip(second_jobs, new, reused, strict=True):
         assert fresh.shape == again.shape, name
         assert np.array_equal(fresh, again), (name, int((fresh != again).any(axis=2).sum()))
-    assert canvas._reused is None  # released after the block
+    assert canvas._reused() is None  # released after the block
 
 
 def test_figures_are_new_outside_the_reuse_block(pixels):

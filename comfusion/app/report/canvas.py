@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import threading
 from collections.abc import Iterator
 
 import numpy as np
@@ -34,8 +35,13 @@ __all__ = [
 DPI = 100
 _NO_MATPLOTLIB = "the report needs matplotlib: pip install 'comfusion[report]'"
 _PALETTE_COLOURS = 128
-# layout key -> (figure, axes) while reusing_figures() is active in this process; else None.
-_reused: dict[tuple, tuple] | None = None
+# .figures: layout key -> (figure, axes) while reusing_figures() is active in this thread (a
+# figure is drawn by one thread at a time); None otherwise.
+_state = threading.local()
+
+
+def _reused() -> dict[tuple, tuple] | None:
+    return getattr(_state, "figures", None)
 
 
 def require_matplotlib() -> None:
@@ -52,20 +58,19 @@ def require_matplotlib() -> None:
 @contextlib.contextmanager
 def reusing_figures() -> Iterator[None]:
     """Within the block, :func:`new_figure` reuses figures of a layout already made in this
-    process (see the module doc); they are released at its end."""
-    global _reused
-    outer, _reused = _reused, {} if _reused is None else _reused
+    thread (see the module doc); they are released at its end."""
+    outer = _reused()
+    _state.figures = {} if outer is None else outer
     try:
         yield
     finally:
-        _reused = outer
+        _state.figures = outer
 
 
 def start_reusing_figures() -> None:
-    """Reuse figures in this process until it ends (a drawing worker's initializer)."""
-    global _reused
-    if _reused is None:
-        _reused = {}
+    """Reuse figures in this thread until it ends (a drawing worker's initializer)."""
+    if _reused() is None:
+        _state.figures = {}
 
 
 def new_figure(
@@ -78,8 +83,9 @@ def new_figure(
     arguments when one was made before."""
     layout = grid.pop("layout", "constrained")
     key = (kind, float(width), float(height), rows, columns, layout, tuple(sorted(grid.items())))
-    if _reused is not None and key in _reused:
-        figure, axes = _reused[key]
+    reused = _reused()
+    if reused is not None and key in reused:
+        figure, axes = reused[key]
         _clear(figure, axes)
         return figure, axes
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -88,8 +94,8 @@ def new_figure(
     figure = Figure(figsize=(width, height), dpi=DPI, layout=layout)
     FigureCanvasAgg(figure)
     axes = figure.subplots(rows, columns, squeeze=False, **grid)
-    if _reused is not None and layout is None:  # a layout engine would move reused axes
-        _reused[key] = (figure, axes)
+    if reused is not None and layout is None:  # a layout engine would move reused axes
+        reused[key] = (figure, axes)
     return figure, axes
 
 
