@@ -3,10 +3,11 @@ the same layout, and their encoding as palette PNG.
 
 Most of a report's time is matplotlib making and laying out axes and ticks, not drawing the
 data (a trial has a few hundred to a few thousand rows; the panels are ~700 px wide). Within
-:func:`reusing_figures` — one report, in each drawing process — a figure asked for with a layout
-already drawn is that figure again with its data artists, legends and labels removed: its axes,
-tick objects, spines and fonts are kept, which saves about a third of the drawing. A reused
-figure draws the same pixels as a new one (tested); outside the context every figure is new.
+:func:`reusing_figures` (one report, in each drawing process or thread), a figure asked for
+with a layout already drawn is that figure again with its data artists, legends and labels
+removed: its axes, tick objects, spines and fonts are kept, which saves a quarter of the CPU
+time of the 12-trial report's figures (40 % of the Python calls). A reused figure draws the
+same pixels as a new one (tested); outside the context every figure is new.
 
 matplotlib (the optional extra ``comfusion[report]``) and Pillow are imported only inside the
 functions that draw or encode; :func:`require_matplotlib` says early when matplotlib is missing.
@@ -101,8 +102,8 @@ def new_figure(
 
 def without_labels(axes, *, xlabel: bool = True, title: bool = True) -> None:
     """Say that ``axes`` will show no x label (``xlabel``) and no title (``title``): matplotlib
-    then does not place them, which measures every tick label and spine at each draw (a tenth
-    of the drawing); no pixel changes, an empty label is not drawn."""
+    then does not place them at each draw, which measures every tick label and spine (some
+    per cent of the drawing); no pixel changes, an empty label is not drawn."""
     for axis in np.ravel(axes):
         if xlabel:
             axis.xaxis.set_label_coords(0.5, 0.0)
