@@ -11,11 +11,12 @@ Modules, along the way a report is made: reading the result files is the output 
 derived quantities and stride summaries); ``summary`` (the summary numbers of a trial:
 ``TrialSummary``, ``summarize_trial``); ``facts`` (subject, date, mass, method, quality flags and
 the labelled settings); ``cycles`` (gait-cycle curves per side from the events, the file's clock);
-``figures`` (time figures with one shading and event rule, the top view, PNG encoding);
-``cycle_figures`` (per-trial gait cycles, the cross-trial overlay); ``html`` (tables, sections,
-CSS for screen and print, ``build_report``). Imports ``comfusion.results``, ``comfusion.events``
-(stride summaries), ``comfusion.options`` (setting labels) and ``comfusion._shared``; nothing of
-the pipeline.
+``canvas`` (figures on the Agg canvas, reused between figures of one layout; palette PNG);
+``figures`` (time figures with one shading and event rule, the top view); ``cycle_figures``
+(per-trial gait cycles, the cross-trial overlay); ``html`` (tables, sections, CSS for screen and
+print, the figures drawn in worker processes, ``build_report``). Imports ``comfusion.results``,
+``comfusion.events`` (stride summaries), ``comfusion.options`` (setting labels) and
+``comfusion._shared``; nothing of the pipeline.
 """
 
 from .html import ReportSummary, build_report

@@ -347,8 +347,8 @@ def _draw_figures(jobs_list: list[tuple], jobs: int | None) -> list[tuple[bytes,
     """Every figure of ``jobs_list``, in its order, drawn in ``jobs`` worker processes (None:
     one per CPU; drawing is nearly all of a report's time) or in this process (1, few figures,
     or not Linux: forking a process that has loaded matplotlib is safe only there). A process
-    reuses its figures of one layout (:func:`.canvas.reusing_figures`); one figure a job keeps
-    the workers equally busy."""
+    reuses its figures of one layout (:func:`.canvas.reusing_figures`); one figure a job, the
+    costly ones first, keeps the workers equally busy to the end."""
     import multiprocessing
     import os
     import sys
