@@ -14,8 +14,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from ...results.readers import TrialResult
+from .canvas import encode_png, new_figure, without_labels
 from .cycles import SideCycle, about_own_position
-from .figures import AXIS_COLOURS, SIDE_COLOURS, axis_name, encode_png, new_figure
+from .figures import AXIS_COLOURS, SIDE_COLOURS, axis_name
 
 __all__ = ["cycle_figure", "overlay_figure"]
 
@@ -33,7 +34,9 @@ def cycle_figure(trial: TrialResult, cycles: dict[str, SideCycle]) -> tuple[byte
     each side's mean ± SD over its strides."""
     names = [n for n in _QUANTITIES if any(n in c.mean for c in cycles.values())]
     up = trial.vertical_axis.index
-    figure, axes = new_figure(8.0, 6.6, rows=3, columns=len(names), sharex=True, layout=None)
+    figure, axes = new_figure(
+        8.0, 6.6, rows=3, columns=len(names), kind="cycle", sharex=True, layout=None
+    )
     figure.subplots_adjust(left=0.1, right=0.98, top=0.93, bottom=0.08, wspace=0.28, hspace=0.1)
     relative = all(c.relative for c in cycles.values())
     for column, name in enumerate(names):
@@ -59,6 +62,8 @@ def cycle_figure(trial: TrialResult, cycles: dict[str, SideCycle]) -> tuple[byte
             axis.set_ylabel(_ylabel(name, k, up, relative), fontsize=8.5, color=AXIS_COLOURS[k])
             axis.grid(True, linewidth=0.4, alpha=0.5)
             axis.set_xlim(0, 100)
+        without_labels(axes[:-1, column])
+        without_labels(axes[-1:, column], xlabel=False)
         axes[-1, column].set_xlabel("gait cycle (% of the stride, from foot strike)")
     axes[0, 0].legend(loc="best", fontsize=8, framealpha=0.8)
     figure.suptitle(f"{trial.label}: gait cycle, mean ± SD per side", fontsize=11)
@@ -94,7 +99,9 @@ def overlay_figure(
     palette = colormaps["tab20" if len(shown) > 10 else "tab10"]
     key_in = 0.55 + 0.16 * math.ceil(len(shown) / 3)  # the key of trials under the panels
     height = 6.2 + key_in
-    figure, axes = new_figure(8.0, height, rows=3, columns=len(names), sharex=True, layout=None)
+    figure, axes = new_figure(
+        8.0, height, rows=3, columns=len(names), kind="overlay", sharex=True, layout=None
+    )
     figure.subplots_adjust(
         left=0.1, right=0.98, top=1 - 0.4 / height, bottom=key_in / height, wspace=0.28, hspace=0.1
     )
@@ -127,6 +134,8 @@ def overlay_figure(
             axes[row, column].set_ylabel(f"{label} {words[row]} ({unit})", fontsize=8.5)
             axes[row, column].grid(True, linewidth=0.4, alpha=0.5)
             axes[row, column].set_xlim(0, 100)
+        without_labels(axes[:-1, column])
+        without_labels(axes[-1:, column], xlabel=False)
         axes[-1, column].set_xlabel("gait cycle (%)")
     figure.legend(handles=handles, loc="lower center", ncol=3, fontsize=7.5, frameon=False)
     figure.suptitle("All trials: mean gait cycle (left solid, right dashed)", fontsize=11)
