@@ -351,6 +351,9 @@ def test_facts_say_where_the_subject_and_date_come_from(tmp_path):
     assert "recorded" in facts.subject_origin and "recorded" in facts.date_origin
     assert facts.mass == "72.0 kg (from --mass)"
     assert any("30 %" in flag for flag in facts.flags)  # wrench complete on few frames
+    dated = recorded | {"session_date_source": "PROCESSING:Creation date"}
+    facts = trial_facts(TrialResult(**{**_fields(trial), "settings": dated}), 30.0)
+    assert facts.date_origin == "PROCESSING:Creation date in the trial file"
 
 
 # ---------------------------------------------------------------------- end to end, real run

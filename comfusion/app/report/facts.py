@@ -208,7 +208,8 @@ def _guess_label(key: str) -> tuple[str, str | None]:
 def _session_date(trial: TrialResult, settings: dict) -> tuple[str, str]:
     recorded = settings.get("session_date")
     if recorded:
-        return str(recorded), "recorded in the result's provenance"
+        where = settings.get("session_date_source")
+        return str(recorded), (f"{where} in the trial file" if where else "recorded in the result")
     source = settings.get("source")
     if not source:
         return "unknown", "the result records no trial file"
