@@ -11,6 +11,7 @@ import itertools
 import json
 import math
 import warnings
+from pathlib import Path
 
 import ezc3d
 import numpy as np
@@ -202,6 +203,22 @@ def test_real_trials_without_events_get_detected_ones(name):
         kinds = [e.kind for e in events if e.side == side]
         assert len(kinds) >= 3
         assert all(a != b for a, b in itertools.pairwise(kinds))
+
+
+@pytest.mark.parametrize(
+    ("folder", "name"),
+    [("sample", "standing.c3d"), ("shared", "bzoo_HC030A01_static.c3d")],  # sway, arm gestures
+)
+def test_standing_sway_is_not_gait(folder, name):
+    """Standing, the heel moves a few cm against the pelvis (sway, weight shifts): the marker
+    rule must find no steps there (it found 3 "events" on the standing sample before the
+    absolute excursion floor), and with no events there are no strides."""
+    sample = Path(__file__).parent.parent / "sample_data" / name
+    path = sample if folder == "sample" else shared_file(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trial = comfusion.read_trial(path)
+    assert trial_events(trial) == ()
 
 
 # ----------------------------------------------------------------------------------------------

@@ -7,8 +7,9 @@ progression (the heel is furthest forward at the end of swing); foot off a minim
 and overground; the direction of progression is the pelvis's own (:mod:`.landmarks`), so a
 subject who turns keeps it. Markers are low-passed at 6 Hz (zero phase) first; an extremum
 counts when it stands out of the signal by ``min_prominence`` of the signal's range (5th-95th
-percentile) and the same kind of event of the same side is at least ``min_stride_s`` away (the
-larger extremum wins); extrema at the trial's ends or next to a gap are not events (the true
+percentile), and by at least ``MIN_EXCURSION_M`` (a standing subject's sway moves the heel a few
+cm against the pelvis, the shortest shuffling steps move it 0.2 m), and the same kind of event of
+the same side is at least ``min_stride_s`` away (the larger extremum wins); extrema at the trial's ends or next to a gap are not events (the true
 extremum may lie outside). Times are refined between frames by a parabola through the extremum
 and its neighbours.
 
@@ -24,10 +25,11 @@ from ..io.trial import Trial
 from .gait_event import SIDES, GaitEvent, event_frame
 from .landmarks import foot_landmarks, pelvis_frame, progression_direction
 
-__all__ = ["MIN_STRIDE_S", "local_extrema", "marker_events", "zeni_signals"]
+__all__ = ["MIN_EXCURSION_M", "MIN_STRIDE_S", "local_extrema", "marker_events", "zeni_signals"]
 
 MIN_STRIDE_S = 0.5  # shortest stride accepted, s (running strides are ~0.7 s, walking ~1.1 s)
 _MIN_PROMINENCE = 0.3  # fraction of the signal's 5-95 % range an extremum must stand out by
+MIN_EXCURSION_M = 0.05  # and by at least this, m: sway and weight shifts are not steps
 _FILTER_HZ = 6.0  # marker low-pass before looking for extrema
 
 
@@ -126,9 +128,8 @@ def marker_events(
         for signal, kind, maxima in ((heel, "foot_strike", True), (toe, "foot_off", False)):
             if signal is None:
                 continue
-            positions = local_extrema(
-                signal, distance, min_prominence * _range(signal), maxima=maxima
-            )
+            prominence = max(min_prominence * _range(signal), MIN_EXCURSION_M)
+            positions = local_extrema(signal, distance, prominence, maxima=maxima)
             for position in positions:
                 time = clock0 + position / rate
                 events.append(GaitEvent(time, event_frame(time, rate), side, kind, "markers"))

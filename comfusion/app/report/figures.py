@@ -212,7 +212,10 @@ def _figure_com_force(trial: TrialResult) -> bytes:
         axis.plot(trial.time, trial.com[:, k], "-", color=colour, linewidth=1.4)
         axis.plot(trial.time, trial.kin[:, k], ":", color=colour, linewidth=1.5)
         axis.set_ylabel(f"CoM {axis_name(k, up)} (m)", fontsize=8.5)
-        axis.ticklabel_format(axis="y", useOffset=False)
+        # absolute metres, unless the CoM moves less than a millimetre (a few frames): then
+        # eight-digit labels would not fit the margin, and an offset says the same
+        moved = column_range(trial.com[:, k : k + 1])[0]
+        axis.ticklabel_format(axis="y", useOffset=bool(moved < 1e-3))
     force_axis = axes[3]
     force_axis.plot(trial.time, sign * trial.grf[:, up], "-", color="black", linewidth=1.1)
     if mass is not None:
