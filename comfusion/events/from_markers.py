@@ -9,9 +9,9 @@ subject who turns keeps it. Markers are low-passed at 6 Hz (zero phase) first; a
 counts when it stands out of the signal by ``min_prominence`` of the signal's range (5th-95th
 percentile), and by at least ``MIN_EXCURSION_M`` (a standing subject's sway moves the heel a few
 cm against the pelvis, the shortest shuffling steps move it 0.2 m), and the same kind of event of
-the same side is at least ``min_stride_s`` away (the larger extremum wins); extrema at the trial's ends or next to a gap are not events (the true
-extremum may lie outside). Times are refined between frames by a parabola through the extremum
-and its neighbours.
+the same side is at least ``min_stride_s`` away (the larger extremum wins); extrema at the
+trial's ends or next to a gap are not events (the true extremum may lie outside). Times are
+refined between frames by a parabola through the extremum and its neighbours.
 
 Lab frame, m, s; times on the file's clock (see :mod:`.gait_event`).
 """
