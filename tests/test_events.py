@@ -221,6 +221,23 @@ def test_standing_sway_is_not_gait(folder, name):
     assert trial_events(trial) == ()
 
 
+def test_a_two_footed_jump_gets_take_off_and_landing_not_steps():
+    """The jump trial's crouch moves both heels forward against the pelvis together: the marker
+    rule took that for two foot strikes (0.32 s, both sides within 10 ms) before the bilateral
+    rule; what is left are the plates' take-off and landing, next to the file's own."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trial = comfusion.read_trial(shared_file("c3dorg_mac_sample_jump2.c3d"))
+    detected = detect_events(trial)
+    assert [(e.kind, e.source) for e in detected] == [("foot_off", "plates")] * 2 + [
+        ("foot_strike", "plates")
+    ] * 2
+    take_off = next(e.time_s for e in trial.events if e.context == "Take-Off")
+    landing = next(e.time_s for e in trial.events if e.context == "Landing")
+    assert all(abs(e.time_s - take_off) < 0.03 for e in detected[:2])
+    assert all(abs(e.time_s - landing) < 0.03 for e in detected[2:])
+
+
 # ----------------------------------------------------------------------------------------------
 # plates: an exact synthetic contact
 # ----------------------------------------------------------------------------------------------

@@ -10,7 +10,9 @@ counts when it stands out of the signal by ``min_prominence`` of the signal's ra
 percentile), and by at least ``MIN_EXCURSION_M`` (a standing subject's sway moves the heel a few
 cm against the pelvis, the shortest shuffling steps move it 0.2 m), and the same kind of event of
 the same side is at least ``min_stride_s`` away (the larger extremum wins); extrema at the
-trial's ends or next to a gap are not events (the true extremum may lie outside). Times are
+trial's ends or next to a gap are not events (the true extremum may lie outside), nor are the
+two sides' extrema of one kind within 0.1 s of each other (feet moving together: a squat, a
+jump's crouch or landing; gait alternates). Times are
 refined between frames by a parabola through the extremum and its neighbours.
 
 Lab frame, m, s; times on the file's clock (see :mod:`.gait_event`).
@@ -30,6 +32,10 @@ __all__ = ["MIN_EXCURSION_M", "MIN_STRIDE_S", "local_extrema", "marker_events", 
 MIN_STRIDE_S = 0.5  # shortest stride accepted, s (running strides are ~0.7 s, walking ~1.1 s)
 _MIN_PROMINENCE = 0.3  # fraction of the signal's 5-95 % range an extremum must stand out by
 MIN_EXCURSION_M = 0.05  # and by at least this, m: sway and weight shifts are not steps
+# Gait alternates: one foot's strike (or push-off) is a step time (0.2 s sprinting, 0.5 s
+# walking) from the other's. Both within this of each other (s) is a squat or a jump's crouch
+# or landing, which the rule would take for steps.
+_BILATERAL_S = 0.1
 _FILTER_HZ = 6.0  # marker low-pass before looking for extrema
 
 
@@ -133,4 +139,12 @@ def marker_events(
             for position in positions:
                 time = clock0 + position / rate
                 events.append(GaitEvent(time, event_frame(time, rate), side, kind, "markers"))
-    return tuple(sorted(events, key=lambda e: (e.time_s, e.side, e.kind)))
+    stepping = [
+        e
+        for e in events
+        if not any(
+            o.side != e.side and o.kind == e.kind and abs(o.time_s - e.time_s) < _BILATERAL_S
+            for o in events
+        )
+    ]
+    return tuple(sorted(stepping, key=lambda e: (e.time_s, e.side, e.kind)))
