@@ -56,6 +56,16 @@ def test_inspect_json_contract(tmp_path):
     assert d["vertical_axis"] == "+z"
 
 
+def test_inspect_shows_the_capture_date_and_where_it_came_from(tmp_path):
+    dated = {("TRIAL", "DATE"): ["2023-11-02"], ("TRIAL", "TIME"): ["14:30:05"]}
+    path = write_c3d(tmp_path / "t.c3d", extra=dated)
+    d = json.loads(run("inspect", str(path), "--json").stdout)
+    assert (d["session_date"], d["session_date_source"]) == ("2023-11-02 14:30:05", "TRIAL:DATE")
+    assert "recorded    2023-11-02 14:30:05 (TRIAL:DATE)" in run("inspect", str(path)).stdout
+    plain = run("inspect", str(write_c3d(tmp_path / "plain.c3d"))).stdout
+    assert "no capture date in the file" in plain
+
+
 def test_inspect_text_says_there_are_no_plates(tmp_path):
     result = run("inspect", str(write_c3d(tmp_path / "t.c3d")))
     assert result.exit_code == 0

@@ -52,6 +52,8 @@ def describe_trial(path: str) -> dict:
         "manufacturer": trial.manufacturer,
         "software": trial.software,
         "subject": trial.subject.name,
+        "session_date": trial.session_date,
+        "session_date_source": trial.session_date_source,
         "point_rate_hz": trial.point_rate_hz,
         "analog_rate_hz": trial.analog_rate_hz,
         "frames": trial.n_frames,
@@ -168,6 +170,7 @@ def format_description(d: dict) -> str:
         f"file        {d['file']}",
         f"system      {d['manufacturer'] or '?'} / {d['software'] or '?'}",
         f"subject     {d['subject']}",
+        f"recorded    {_session_text(d)}",
         f"rates       points {d['point_rate_hz']:g} Hz, analog {d['analog_rate_hz']:g} Hz",
         f"frames      {d['frames']} (from C3D frame {d['first_frame']}), {d['duration_s']:.3f} s",
     ]
@@ -180,6 +183,13 @@ def format_description(d: dict) -> str:
     for note in d["notes"]:
         lines.append(f"note        {note}")
     return "\n".join(lines)
+
+
+def _session_text(d: dict) -> str:
+    """The capture date and the parameter it came from, or that the file records none."""
+    if d.get("session_date") is None:
+        return "no capture date in the file"
+    return f"{d['session_date']} ({d['session_date_source']})"
 
 
 def _body_lines(d: dict) -> list[str]:
