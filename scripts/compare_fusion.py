@@ -92,13 +92,19 @@ def _quiet_estimate(path: Path, options: Options):
 
 def run_sim_case(scenario: str, seed: int, duration: float, folder: str) -> dict:
     """Errors (n, 3) m of every variant on one simulated trial, flight errors, decisions."""
-    from comfusion.sim import SimulationConfig, simulate, write_simulation
+    from comfusion.sim import (
+        SimulationConfig,
+        read_truth_csv,
+        simulate,
+        truth_vector,
+        write_simulation,
+    )
 
     path = Path(folder) / f"{scenario}_seed{seed}.c3d"
     write_simulation(
         simulate(SimulationConfig(scenario=scenario, seed=seed, duration_s=duration)), path
     )
-    truth = np.loadtxt(path.with_suffix(".truth.csv"), delimiter=",", skiprows=1, usecols=(1, 2, 3))
+    truth = truth_vector(read_truth_csv(path), "com")
     coms = {}
     base = None
     for name, settings in PIPELINE.items():

@@ -26,7 +26,13 @@ from comfusion import Options, estimate, read_trial
 from comfusion.errors import DataWarning
 from comfusion.events.derived import derived_measures
 from comfusion.pipeline import handover_weight
-from comfusion.sim import SimulationConfig, simulate, write_simulation
+from comfusion.sim import (
+    SimulationConfig,
+    read_truth_csv,
+    simulate,
+    truth_vector,
+    write_simulation,
+)
 
 SCENARIOS = ("treadmill-walk", "treadmill-run", "overground-walk", "standing")
 METHODS = {
@@ -39,22 +45,13 @@ METHODS = {
 TRIM_S = 0.5
 
 
-def _truth(path: Path) -> dict[str, np.ndarray]:
-    names = path.with_suffix(".truth.csv").read_text().splitlines()[0].split(",")
-    data = np.genfromtxt(path.with_suffix(".truth.csv"), delimiter=",", skip_header=1)
-    column = {name: data[:, i] for i, name in enumerate(names)}
-    return {
-        "com": np.column_stack([column[f"com_{a}"] for a in "xyz"]),
-        "vel": np.column_stack([column[f"vel_{a}"] for a in "xyz"]),
-    }
-
-
 def run_case(scenario: str, seed: int, duration_s: float, folder: Path) -> dict:
     path = folder / f"{scenario}_{seed}.c3d"
     write_simulation(
         simulate(SimulationConfig(scenario=scenario, seed=seed, duration_s=duration_s)), path
     )
-    truth = _truth(path)
+    columns = read_truth_csv(path)
+    truth = {"com": truth_vector(columns, "com"), "vel": truth_vector(columns, "vel")}
     out: dict = {"sq": {}, "n": 0}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DataWarning)

@@ -28,6 +28,7 @@ from comfusion.pipeline import estimate
 from comfusion.results import write_estimate
 from comfusion.results.contract import CSV_COLUMNS, events_path, strides_path
 from comfusion.results.readers import read_events_csv
+from comfusion.sim import read_truth_csv, truth_vector
 
 FS = 100.0
 
@@ -156,15 +157,9 @@ def walk():
     return path, truth, result, plain
 
 
-def _truth_columns(path, names):
-    header = path.with_suffix(".truth.csv").read_text().splitlines()[0].split(",")
-    data = np.genfromtxt(path.with_suffix(".truth.csv"), delimiter=",", skip_header=1)
-    return np.column_stack([data[:, header.index(n)] for n in names])
-
-
 def test_the_velocity_beats_differentiated_kin_by_half_or_more(walk):
     path, _, result, _ = walk
-    true_v = _truth_columns(path, ["vel_x", "vel_y", "vel_z"])[: result.n_frames]
+    true_v = truth_vector(read_truth_csv(path), "vel")[: result.n_frames]
     inner = slice(50, -50)
     fused = np.sqrt(np.nanmean((result.velocity - true_v)[inner] ** 2, axis=0))
     kin = np.gradient(result.kin, axis=0) * result.point_rate_hz
@@ -182,7 +177,7 @@ def test_overground_the_velocity_beats_differentiated_kin_by_half_on_complete_fr
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DataWarning)
             result = estimate(path, Options(velocity=True))
-        true_v = _truth_columns(path, ["vel_x", "vel_y", "vel_z"])[: result.n_frames]
+        true_v = truth_vector(read_truth_csv(path), "vel")[: result.n_frames]
         keep = result.wrench_complete.copy()
         keep[:50] = keep[-50:] = False
         fused.append((result.velocity - true_v)[keep])
@@ -194,10 +189,10 @@ def test_overground_the_velocity_beats_differentiated_kin_by_half_on_complete_fr
 def test_the_margin_of_stability_is_within_5_mm_of_the_truth_based_one(walk):
     path, _, result, _ = walk
     trial = read_trial(path)
-    true = _truth_columns(path, ["com_x", "com_y", "com_z", "vel_x", "vel_y", "vel_z"])
-    n = result.n_frames
+    columns, n = read_truth_csv(path), result.n_frames
+    com, velocity = (truth_vector(columns, name)[:n] for name in ("com", "vel"))
     reference = derived_measures(
-        trial, result.events, true[:n, :3], true[:n, 3:], result.cop, result.vertical_axis.unit
+        trial, result.events, com, velocity, result.cop, result.vertical_axis.unit
     )
     error = (result.mos - reference.mos)[50:-50]
     stance = np.isfinite(error).all(axis=1)

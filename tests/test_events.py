@@ -48,7 +48,7 @@ from comfusion.events.from_markers import local_extrema
 from comfusion.events.measures import balance_measures
 from comfusion.io.events import FileEvent, file_events
 from comfusion.io.trial import ForcePlate, SubjectInfo, Trial
-from comfusion.sim import TRUTH_CSV_COLUMNS
+from comfusion.sim import TRUTH_CSV_COLUMNS, read_truth_csv, truth_vector
 
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -364,10 +364,9 @@ def _truth(path):
         gait_event_from_file(FileEvent(e["label"], e["context"], e["time_s"]), 100.0)
         for e in document["events"]
     ]
-    table = np.genfromtxt(path.with_name(path.stem + ".truth.csv"), delimiter=",", names=True)
-    assert list(table.dtype.names) == list(TRUTH_CSV_COLUMNS)
-    com = np.column_stack([table[f"com_{a}"] for a in "xyz"])
-    velocity = np.column_stack([table[f"vel_{a}"] for a in "xyz"])
+    columns = read_truth_csv(path)
+    assert list(columns) == list(TRUTH_CSV_COLUMNS)
+    com, velocity = truth_vector(columns, "com"), truth_vector(columns, "vel")
     return [e for e in events if e is not None], com, velocity
 
 

@@ -139,12 +139,21 @@ def marker_events(
             for position in positions:
                 time = clock0 + position / rate
                 events.append(GaitEvent(time, event_frame(time, rate), side, kind, "markers"))
-    stepping = [
-        e
-        for e in events
-        if not any(
-            o.side != e.side and o.kind == e.kind and abs(o.time_s - e.time_s) < _BILATERAL_S
-            for o in events
-        )
-    ]
+    stepping = _without_simultaneous(events, _BILATERAL_S)
     return tuple(sorted(stepping, key=lambda e: (e.time_s, e.side, e.kind)))
+
+
+def _without_simultaneous(events: list[GaitEvent], window_s: float) -> list[GaitEvent]:
+    """``events`` less those with an event of the same kind on the other side within
+    ``window_s`` s (both feet moving together)."""
+    grouped: dict[tuple[str, str], list[float]] = {}
+    for e in events:
+        grouped.setdefault((e.side, e.kind), []).append(e.time_s)
+    times = {key: np.sort(value) for key, value in grouped.items()}
+    kept = []
+    for e in events:
+        other = times.get((SIDES[1 - SIDES.index(e.side)], e.kind), np.empty(0))
+        i = np.searchsorted(other, e.time_s)
+        if not np.any(np.abs(other[max(i - 1, 0) : i + 1] - e.time_s) < window_s):
+            kept.append(e)
+    return kept

@@ -58,8 +58,7 @@ def short_run_velocity(
     frame, _ = _fusion_frame(np.asarray(up, dtype=float))
     out = np.array(velocity, dtype=float) @ frame.T
     kin_f, acc_f = kin @ frame.T, acc @ frame.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        longest = np.where(np.asarray(f1_hz, float) > 0, fs / np.asarray(f1_hz, float), 0.0)
+    longest = fs / np.asarray(f1_hz, dtype=float)  # frames in 1 / f1; NaN: never shorter
     for start, stop in runs(usable, min_length=3):
         axes = [a for a in range(2) if stop - start < longest[a]]
         if axes:

@@ -52,7 +52,13 @@ from .config import GAP_SCENARIOS, SCENARIOS, SimulationConfig, scenario_config
 from .plates import SimulatedPlate
 from .simulation import Simulation, simulate
 from .truebody import JOINT_CENTRES, MARKERS, SEGMENTS, TrueBody, TrueSegment
-from .write import TRUTH_CSV_COLUMNS, output_paths, write_simulation
+from .write import (
+    TRUTH_CSV_COLUMNS,
+    output_paths,
+    read_truth_csv,
+    truth_vector,
+    write_simulation,
+)
 
 __all__ = [
     "GAP_SCENARIOS",
@@ -67,7 +73,9 @@ __all__ = [
     "TrueBody",
     "TrueSegment",
     "output_paths",
+    "read_truth_csv",
     "scenario_config",
     "simulate",
+    "truth_vector",
     "write_simulation",
 ]

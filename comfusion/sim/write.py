@@ -32,6 +32,8 @@ from .simulation import Simulation
 __all__ = [
     "TRUTH_CSV_COLUMNS",
     "output_paths",
+    "read_truth_csv",
+    "truth_vector",
     "write_c3d",
     "write_simulation",
     "write_truth_csv",
@@ -298,6 +300,22 @@ _CONVENTIONS = {
     "inertia": "kg·m^2 about the segment CoM, in its SCS",
     "wrench": "f = m (c_dd + g), tau = m c x (c_dd + g) + L_dot about the lab origin",
 }
+
+
+def read_truth_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """The columns (n,) of a truth CSV by their :data:`TRUTH_CSV_COLUMNS` name, SI, lab frame;
+    ``path`` is the CSV or the simulated trial's ``OUT.c3d`` beside it."""
+    path = Path(path)
+    if not path.name.endswith(".truth.csv"):
+        path = path.with_suffix(".truth.csv")
+    table = np.genfromtxt(path, delimiter=",", names=True)
+    return {name: np.asarray(table[name], dtype=float) for name in table.dtype.names}
+
+
+def truth_vector(columns: dict[str, np.ndarray], name: str) -> np.ndarray:
+    """The (n, 3) vector ``name`` (``com``, ``vel``, ``acc``...) of :func:`read_truth_csv`'s
+    columns, from its ``_x``, ``_y``, ``_z`` columns."""
+    return np.column_stack([columns[f"{name}_{axis}"] for axis in "xyz"])
 
 
 def write_truth_json(sim: Simulation, path: str | Path, c3d_name: str, csv_name: str) -> Path:

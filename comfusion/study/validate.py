@@ -143,13 +143,12 @@ def _simulated(simulated: str, seed: int, duration_s: float, workdir: str, setti
     """(path, truth (n, 3) m) of a simulated trial written to ``workdir`` as ``name``_seedN."""
     from pathlib import Path
 
-    from ..sim import SimulationConfig, simulate, write_simulation
+    from ..sim import SimulationConfig, read_truth_csv, simulate, truth_vector, write_simulation
 
     path = Path(workdir) / f"{name}_seed{seed}.c3d"
     config = SimulationConfig(scenario=simulated, seed=seed, duration_s=duration_s, **settings)
     write_simulation(simulate(config), path)
-    truth = np.loadtxt(path.with_suffix(".truth.csv"), delimiter=",", skiprows=1, usecols=(1, 2, 3))
-    return path, truth
+    return path, truth_vector(read_truth_csv(path), "com")
 
 
 def _kept_calibration(case: Case, seed: int, duration_s: float, workdir: str) -> str:
